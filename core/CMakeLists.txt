@@ -1,29 +1,37 @@
 orthofuse_add_library(
   NAME orthofuse_core
   SRCS
+    bundle_adjuster.cc
     camera.cc
     camera_io.cc
     config.cc
+    feature_matcher.cc
     frame_folder_source.cc
     ground_plane.cc
+    height_grid.cc
     frame_source.cc
     frame_source_options.cc
     image_metadata.cc
     input_error.cc
     lattice.cc
     npu_dataset.cc
+    orb_extractor.cc
     photo_folder_source.cc
     rigid3.cc
     sim3.cc
+    slam_map.cc
+    slam_system.cc
     text.cc
     time.cc
     trajectory_eval.cc
+    two_view_initializer.cc
     video_source.cc
   PUBLIC_LINK
     Eigen3::Eigen
     ${OpenCV_LIBS}
     yaml-cpp
     glog::glog
+    Ceres::ceres
   PRIVATE_LINK
     exiv2lib
 )
@@ -45,6 +53,15 @@ orthofuse_add_test(NAME core/photo_folder_source SRCS photo_folder_source_test.c
 orthofuse_add_test(NAME core/npu_dataset SRCS npu_dataset_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/frame_source SRCS frame_source_test.cc LINK orthofuse_core)
 
+# Feature SLAM front end.
+orthofuse_add_test(NAME core/orb_extractor SRCS orb_extractor_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/feature_matcher SRCS feature_matcher_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/two_view_initializer SRCS two_view_initializer_test.cc LINK orthofuse_core)
+
 # Evaluation against simulated ground truth.
 orthofuse_add_test(NAME core/trajectory_eval SRCS trajectory_eval_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/ground_plane SRCS ground_plane_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/height_grid SRCS height_grid_test.cc LINK orthofuse_core)
+
+# Feature SLAM.
+orthofuse_add_test(NAME core/bundle_adjuster SRCS bundle_adjuster_test.cc LINK orthofuse_core)

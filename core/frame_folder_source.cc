@@ -50,6 +50,13 @@ ImageListSource::ImageListSource(FrameSourceInfo info, std::vector<ImageEntry> e
   info_.frame_count = static_cast<int64_t>(entries_.size());
   info_.frame_count_exact = true;
   if (entries_.empty()) return;
+  if (options.reverse) {
+    // Backwards on a forward-running clock: t' = first + last - t, so times still increase.
+    const TimestampNs sum = entries_.front().t_v_ns + entries_.back().t_v_ns;
+    std::reverse(entries_.begin(), entries_.end());
+    for (ImageEntry& e : entries_) e.t_v_ns = sum - e.t_v_ns;
+    reversed_ = true;
+  }
   info_.first_t_v_ns = entries_.front().t_v_ns;
   info_.last_t_v_ns = entries_.back().t_v_ns;
   const DurationNs span_ns = info_.last_t_v_ns - info_.first_t_v_ns;
@@ -102,7 +109,7 @@ bool ImageListSource::Next(Frame* frame) {
     if (decision == FrameSelector::Decision::kSkip) continue;
     cv::Mat image = Decode(entry);
     if (image.empty()) continue;
-    frame->index = static_cast<int64_t>(index);
+    frame->index = static_cast<int64_t>(reversed_ ? entries_.size() - 1 - index : index);
     frame->t_v_ns = entry.t_v_ns;
     frame->image = image;
     frame->name = entry.path;

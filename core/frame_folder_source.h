@@ -43,6 +43,7 @@ class ImageListSource : public FrameSource {
   InputReport report_;
   FrameSelector selector_;
   size_t next_ = 0;  // entries_[next_] is the next to consider
+  bool reversed_ = false;  // options.reverse: entries_ run backwards (indices stay the source's)
 };
 
 // Reads the image size from a file's header without decoding it (exiv2); false when the

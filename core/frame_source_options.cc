@@ -30,6 +30,7 @@ void LoadFrameSourceOptions(const ConfigNode& section, FrameSourceOptions* optio
   section.Get("start_s", &options->start_s);
   section.Get("end_s", &options->end_s);
   section.Get("max_frames", &options->max_frames);
+  section.Get("reverse", &options->reverse);
   section.Validate(*options);
 }
 

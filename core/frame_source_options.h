@@ -23,6 +23,11 @@ struct FrameSourceOptions {
   double start_s = 0.0;    // window start, s after the first frame, inclusive; >= 0
   double end_s = -1.0;     // window end, s after the first frame, exclusive; < 0: to the end
   int64_t max_frames = 0;  // yield at most this many frames; 0: no limit; >= 0
+  // Play the frames backwards on a forward-running clock (t' = first + last - t), as in the
+  // TUM monoVO protocol's reversed runs. Frame lists only (frame folders, photo folders, NPU
+  // datasets); a video cannot be decoded backwards lazily and is refused. The window and
+  // stride apply to the reversed sequence.
+  bool reverse = false;
 
   // False with "<field>: <why>" in *reason when a field is out of range.
   bool Check(std::string* reason) const;

@@ -34,6 +34,10 @@ VideoSource::VideoSource(const std::string& path, const FrameSourceOptions& opti
   info_.path = path;
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path, "no such video file");
+  if (options.reverse) {
+    throw InputError(path, "frames.reverse: a video cannot be played backwards; extract its frames "
+                           "into a frame folder (frames/ + frames.csv) first");
+  }
   try {
     capture_.open(path, cv::CAP_FFMPEG);
   } catch (const cv::Exception& e) {
