@@ -4,14 +4,18 @@ orthofuse_add_library(
     csv_gps_reader.cc
     exif_gps_reader.cc
     geodesy.cc
+    gps_alignment_extension.cc
     gps_fix.cc
     gps_log.cc
     gps_reader_options.cc
     gps_reader_util.cc
+    gps_track.cc
     gps_writers.cc
     gpx_reader.cc
     nmea_reader.cc
     srt_reader.cc
+    sync_json.cc
+    time_sync.cc
   PUBLIC_LINK
     orthofuse_core
     GeographicLib::GeographicLib
@@ -31,3 +35,7 @@ orthofuse_add_test(NAME gps_sync/exif_gps_reader SRCS exif_gps_reader_test.cc
                    LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_log SRCS gps_log_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/geodesy SRCS geodesy_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/time_sync SRCS time_sync_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/gps_track SRCS gps_track_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_extension_test.cc
+                   LINK orthofuse_gps_sync)

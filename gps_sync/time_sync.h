@@ -1,0 +1,173 @@
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/sim3.h"
+#include "core/time.h"
+#include "gps_sync/geodesy.h"
+#include "gps_sync/gps_fix.h"
+#include "gps_sync/gps_track.h"
+
+namespace orthofuse {
+
+// GPS-video time synchronisation and georeferencing (docs/gps_sync.md has the method and the
+// measured accuracy). The SLAM's keyframes live in an arbitrary-scale local frame on the
+// video clock t_v; the GPS log is on the GPS clock t_g = t_v + t_vg. TimeSync estimates the
+// offset t_vg and, per SLAM map, the Sim3 enu_from_local, coarse to fine:
+//   coarse: over a grid of t_vg in [-w, +w] around the search centre, a robust Umeyama fit of
+//           the keyframe trajectory (interpolated at each fix's t_g - t_vg) to the fixes;
+//   fine:   Ceres over t_vg and the Sim3s, one residual per fix
+//           L_i^-1 (p_gps_i - S * P_map(t_g_i - t_vg)), P_map a cubic Hermite curve through
+//           the keyframes (jets through it: the t_vg Jacobian is the map's velocity),
+//           Cauchy loss, chi2 + distance gate on outlier fixes, two rounds;
+//   then the 1-sigma of t_vg from ceres::Covariance and its observability (variance
+//   inflation of t_vg against the Sim3 parameters).
+// Re-estimated every N keyframes; a new estimate is published only when its residual is
+// good AND it moves the keyframe centres by more than a threshold, and a published correction
+// is blended in over a few keyframes.
+//
+//   TimeSync sync(log.fixes, enu, TimeSyncOptions());
+//   for (each new keyframe) {
+//     sync.AddKeyframe({kf.id, kf.t_v_ns, kf.centre_in_local, map_id});
+//     if (sync.Update()) LOG(INFO) << sync.published().BriefReport();
+//     Sim3d enu_from_local = sync.CurrentEnuFromLocal(map_id);
+//   }
+//
+// Not thread-safe: one thread (the georeferencing stage) owns a TimeSync.
+
+struct SyncKeyframe {
+  int64_t id = 0;
+  TimestampNs t_v_ns = 0;  // video clock
+  Eigen::Vector3d position_in_local = Eigen::Vector3d::Zero();  // camera centre, SLAM frame
+  int map_id = 0;  // SLAM maps restarted after a loss get a new id; each has its own Sim3
+};
+
+struct TimeSyncOptions {
+  double search_window_s = 10.0;  // coarse search of t_vg over centre +- this, s, >= 0
+  double coarse_step_s = 0.2;     // grid step of the coarse search, s, > 0 (then refined /10)
+  // Centre of the search, s. Unset: the median of (t_g - t_v) of fixes that carry a video
+  // time (DJI SRT), else 0 (both clocks start together to within the window).
+  std::optional<double> search_center_s;
+  double default_hacc_m = 2.0;  // horizontal 1-sigma per axis when a fix reports none, m, > 0
+  double default_vacc_m = 4.0;  // vertical 1-sigma when a fix reports none, m, > 0
+  // A fix is rejected (and counted) when its residual exceeds this distance AND its
+  // normalised squared residual exceeds chi2_gate, m, > 0.
+  double outlier_gate_m = 10.0;
+  double chi2_gate = 16.27;        // chi2(3 dof) 99.9 %; > 0
+  double robust_loss_scale = 3.0;  // Cauchy scale on the normalised residual, > 0
+  double max_gap_s = 3.0;  // no usable fix pair within this around t_j + t_vg: outage, s, > 0
+  double max_keyframe_gap_s = 3.0;  // keyframes further apart: no map trajectory between, s
+  int min_keyframes = 8;            // before the first estimate, >= 3
+  int every_n_keyframes = 5;        // continuous re-estimation, >= 1
+  double max_residual_rms_m = 10.0;  // gate 1: publish only when the fit is this good, m, > 0
+  // ... and rejects at most this fraction of the fixes it pairs (a wrong offset fits the
+  // straight legs and rejects the turns), in (0, 1].
+  double max_rejected_fraction = 0.25;
+  double min_map_change_m = 1.0;  // gate 2: ... and it moves some keyframe centre by more, m
+  int smoothing_keyframes = 5;    // a published correction is blended in over this many, >= 0
+  // t_vg is observable when its variance inflation against the Sim3 parameters (1 / (1 -
+  // R^2) of the t_vg Jacobian column regressed on the others) is at most this, and ...
+  double max_t_vg_vif = 30.0;
+  double max_t_vg_sigma_s = 0.25;  // ... its 1-sigma at most this, s
+  // Maps whose keyframes are (nearly) collinear are not fitted (the rotation about the line is
+  // free): second / first singular value of the centred positions below this.
+  double min_planarity = 1e-3;
+  std::optional<double> known_t_vg_s;  // photo folders: each photo carries its fix, t_vg = 0
+  int max_iterations = 50;             // Ceres iterations per round, >= 1
+
+  // True when every field is in range; otherwise false and *reason names the field.
+  bool Check(std::string* reason) const;
+  GpsTrackOptions TrackOptions() const;
+};
+
+struct Georeference {
+  bool valid = false;
+  int64_t version = 0;  // increments at each publication (0: nothing published yet)
+  double t_vg_s = 0.0;  // t_g = t_v + t_vg, seconds
+  // 1-sigma of t_vg, s. NaN when t_vg is not observable (then t_vg_s is the prior, not an
+  // estimate); 0 when known.
+  double t_vg_sigma_s = 0.0;
+  // false: straight flight at constant speed, constant-speed circle, hover...: the offset
+  // cannot be told from a Sim3 change; t_vg_s is then kept at the prior.
+  bool t_vg_observable = false;
+  bool t_vg_known = false;      // from TimeSyncOptions::known_t_vg_s
+  double t_vg_vif = 0.0;        // variance inflation of t_vg (observability measure)
+  std::map<int, Sim3d> enu_from_local;  // per SLAM map id
+  double residual_rms_m = 0.0;  // RMS of the inlier fixes' residuals, metres (the axes used)
+  std::string vertical;         // heights used: "absolute", "relative", "none"
+  int keyframes_used = 0;       // keyframes of fitted maps with a GPS value at t_v + t_vg
+  int fixes_used = 0;           // inlier fixes in the fit
+  int fixes_rejected = 0;       // fixes in the keyframes' time span rejected as outliers
+  int keyframes_total = 0;      // keyframes known when estimated
+  double map_change_m = 0.0;    // largest keyframe-centre move against the published one, m
+  bool published = false;       // this estimate was published
+  std::string status;           // why (not) published, or why the estimate failed
+  std::string BriefReport() const;
+};
+
+class TimeSync {
+ public:
+  // `fixes` on the GPS clock (a GpsLog's); `enu` the session's ENU frame. Throws
+  // std::invalid_argument when the options fail Check.
+  TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyncOptions& options);
+
+  void AddKeyframe(const SyncKeyframe& kf);     // a new keyframe (an existing id: updated)
+  void UpdateKeyframe(const SyncKeyframe& kf);  // BA moved it (an unknown id: ignored)
+  bool RemoveKeyframe(int64_t id);              // culled
+
+  // Re-estimates when due (min_keyframes reached and every_n_keyframes added since the last
+  // run) or when force; returns true when a new Georeference was published (both gates
+  // passed). Every estimate is appended to history().
+  bool Update(bool force = false);
+
+  const Georeference& published() const { return published_; }
+  // The georeference to apply now for a map: published() except while a correction is being
+  // blended in over the next smoothing_keyframes keyframes (Sim3 Interpolate). Identity
+  // (with a warning) for a map that has none.
+  Sim3d CurrentEnuFromLocal(int map_id) const;
+  bool HasGeoreference(int map_id) const;
+  // GPS position (ENU) and 3x3 covariance (m^2) at video time t_v with the published t_vg;
+  // false before a publication, in an outage or outside the log.
+  bool GpsAtVideoTime(TimestampNs t_v_ns, Eigen::Vector3d* p_in_enu,
+                      Eigen::Matrix3d* covariance) const;
+  // Every estimate, published or not (Georeference::published, ::status say why).
+  const std::vector<Georeference>& history() const { return history_; }
+
+  const GpsTrack& track() const { return track_; }
+  const TimeSyncOptions& options() const { return options_; }
+  const std::map<int64_t, SyncKeyframe>& keyframes() const { return keyframes_; }
+  double search_center_s() const { return NsToSeconds(center_ns_); }
+  const Geodetic& enu_origin() const { return enu_origin_; }
+
+ private:
+  Georeference Estimate();
+  double MapChange(const Georeference& candidate) const;
+  void Publish(Georeference candidate);
+
+  TimeSyncOptions options_;
+  Geodetic enu_origin_;
+  GpsTrack track_;
+  TimestampNs center_ns_ = 0;
+  std::map<int64_t, SyncKeyframe> keyframes_;
+  int64_t keyframes_added_ = 0;  // AddKeyframe calls with a new id
+  int64_t added_at_last_run_ = 0;
+  bool ran_ = false;
+  Georeference published_;
+  TimestampNs published_t_vg_ns_ = 0;
+  TimestampNs last_t_vg_ns_ = 0;  // t_vg of the latest estimate
+  struct Blend {
+    Sim3d from;
+    Sim3d to;
+    int64_t start = 0;  // keyframes_added_ at publication
+  };
+  std::map<int, Blend> blends_;
+  std::vector<Georeference> history_;
+};
+
+}  // namespace orthofuse
