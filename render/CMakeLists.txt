@@ -5,6 +5,7 @@ orthofuse_add_library(
   SRCS
     gl_backends.cc
     ground_view.cc
+    height_field.cc
     procedural_ground.cc
   PUBLIC_LINK
     orthofuse_blender
@@ -16,3 +17,4 @@ orthofuse_add_library(
 orthofuse_add_test(NAME render/procedural_ground SRCS procedural_ground_test.cc LINK orthofuse_render)
 orthofuse_add_test(NAME render/gl_backends SRCS gl_backends_test.cc LINK orthofuse_render)
 orthofuse_add_test(NAME render/ground_view SRCS ground_view_test.cc LINK orthofuse_render)
+orthofuse_add_test(NAME render/height_field SRCS height_field_test.cc LINK orthofuse_render)

@@ -7,6 +7,7 @@
 
 #include "core/camera.h"
 #include "core/rigid3.h"
+#include "render/height_field.h"
 
 namespace orthofuse {
 
@@ -33,19 +34,31 @@ struct GroundTexture {
 //
 // Pixels whose ray misses the ground or leaves the texture are black and 0 in `valid`.
 // Render() is const and thread-safe; construction builds the pyramid (~1.3x the texture).
+//
+// Relief: with a HeightField the texture is draped over the heights (texture pixel at ENU
+// (x, y) shows on the surface point (x, y, H(x, y)): the texture is the true orthophoto) and
+// each ray is cast against the surface (HeightField::Intersect: the nearest surface wins, so
+// hills occlude). Without one (or an empty one) the ground is the plane z = 0, intersected
+// in closed form — the exact flat path.
 class GroundRenderer {
  public:
-  GroundRenderer(const GroundTexture& texture, const Camera& camera);
+  GroundRenderer(const GroundTexture& texture, const Camera& camera,
+                 const HeightField& relief = HeightField());
 
   // world_from_cam: camera pose in the ground's ENU frame (OpenCV camera axes).
   // valid (optional): CV_8U, 255 where the ground texture was seen.
   cv::Mat Render(const Rigid3d& world_from_cam, cv::Mat* valid = nullptr) const;
 
   const Camera& camera() const { return camera_; }
+  const HeightField& relief() const { return relief_; }
 
  private:
+  // Trilinear mip sample at texture pixel `px` for a footprint of `footprint_m` on the ground.
+  cv::Vec3b Sample(const Eigen::Vector3d& px, double footprint_m) const;
+
   GroundTexture texture_;
   Camera camera_;
+  HeightField relief_;                // empty: flat ground at z = 0
   std::vector<cv::Mat> pyramid_;      // level 0 = texture, each next one pyrDown'ed
   std::vector<Eigen::Vector3f> rays_;  // per output pixel: ray in camera axes, z = 1 (NaN: none)
 };

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include <chrono>
 #include <cmath>
+#include <iostream>
 
 namespace orthofuse {
 namespace {
@@ -124,6 +126,168 @@ TEST(GroundRenderer, OutsideTheTextureIsBlackAndInvalid) {
   const Rigid3d up(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, 10));
   renderer.Render(up, &valid);
   EXPECT_EQ(cv::countNonZero(valid), 0);
+}
+
+// An "ID" texture: texel (u, v) is coded in colour so that its position can be read back from
+// a rendered pixel to a small fraction of a texel despite mip filtering: two channels hold
+// sin and cos of the coordinate at a 24-texel period (filtering keeps the phase), the third a
+// coarse ramp that picks the period. `along_u` codes u (columns), else v (rows).
+constexpr double kIdPeriod = 24.0;
+GroundTexture IdTexture(bool along_u) {
+  GroundTexture t;
+  t.gsd_m = 0.25;
+  t.heading_deg = 23.0;
+  t.image = cv::Mat(1200, 1200, CV_8UC3);
+  for (int r = 0; r < t.image.rows; ++r)
+    for (int c = 0; c < t.image.cols; ++c) {
+      const double x = along_u ? c : r, phase = 2 * M_PI * x / kIdPeriod;
+      t.image.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uchar>(255.0 * x / (t.image.cols - 1)),
+                                              cv::saturate_cast<uchar>(128 + 100 * std::cos(phase)),
+                                              cv::saturate_cast<uchar>(128 + 100 * std::sin(phase)));
+    }
+  return t;
+}
+
+// Decodes a coordinate from an ID pixel; false when mip filtering has washed the code out.
+bool DecodeId(const cv::Vec3b& bgr, int size, double* x) {
+  const double s = bgr[2] - 128.0, co = bgr[1] - 128.0;
+  if (std::hypot(s, co) < 40) return false;
+  const double fine = std::fmod(std::atan2(s, co) / (2 * M_PI) * kIdPeriod + kIdPeriod, kIdPeriod);
+  const double coarse = bgr[0] / 255.0 * (size - 1);
+  *x = fine + kIdPeriod * std::round((coarse - fine) / kIdPeriod);
+  return true;
+}
+
+// First crossing of a ray with the relief, by brute force (5 cm steps, then bisection), and
+// whether the ray crosses the surface again farther on (i.e. something behind is occluded).
+bool FirstHit(const HeightField& hf, const Eigen::Vector3d& o, const Eigen::Vector3d& unit, double* t_hit,
+              bool* crosses_again) {
+  double prev = 0;
+  for (double t = 0; t < 800; t += 0.05) {
+    const Eigen::Vector3d p = o + t * unit;
+    if (p.z() < hf.min_height_m() - 1) return false;
+    if (p.z() - hf.HeightAt(p.x(), p.y()) <= 0) {
+      double a = prev, b = t;
+      for (int i = 0; i < 30; ++i) {
+        const double m = 0.5 * (a + b);
+        const Eigen::Vector3d q = o + m * unit;
+        (q.z() - hf.HeightAt(q.x(), q.y()) > 0 ? a : b) = m;
+      }
+      *t_hit = b;
+      *crosses_again = false;
+      bool above = false;
+      for (double s = b + 0.05; s < 800; s += 0.25) {
+        const Eigen::Vector3d q = o + s * unit;
+        if (q.z() < hf.min_height_m() || q.head<2>().cwiseAbs().maxCoeff() > 140) break;
+        const bool now_above = q.z() > hf.HeightAt(q.x(), q.y());
+        if (above && !now_above) *crosses_again = true;
+        above = above || now_above;
+      }
+      return true;
+    }
+    prev = t;
+  }
+  return false;
+}
+
+// The test: every pixel where the ground is visible shows the texel of the true
+// ground point that projects there (truth texture position -> ENU (x, y, H(x, y)) -> truth
+// pose -> lens), within 0.5 px, flat and hilly; and on hills that texel is the nearest
+// surface along the pixel's ray (hills occlude what is behind them).
+void ExpectIdTexturesProjectWithinHalfAPixel(const HeightField& relief, const Rigid3d& world_from_cam,
+                                             int* occluding_pixels) {
+  const Camera camera = Camera::BrownConrady(320, 240, 260, 260, 159.5, 119.5, {-0.08, 0.02, 0.0003, -0.0002, 0});
+  const GroundTexture tu = IdTexture(true), tv = IdTexture(false);
+  const GroundRenderer ru(tu, camera, relief), rv(tv, camera, relief);
+  cv::Mat valid_u, valid_v;
+  const cv::Mat iu = ru.Render(world_from_cam, &valid_u), iv = rv.Render(world_from_cam, &valid_v);
+  ASSERT_EQ(cv::countNonZero(valid_u != valid_v), 0);
+  const Eigen::Matrix3d enu_from_px = tu.EnuFromPixel();
+  const Rigid3d cam_from_world = world_from_cam.Inverse();
+  int visible = 0, checked = 0, far_surface = 0;
+  double worst_px = 0, sum_px = 0;
+  *occluding_pixels = 0;
+  for (int r = 0; r < camera.height(); ++r) {
+    for (int c = 0; c < camera.width(); ++c) {
+      if (!valid_u.at<uchar>(r, c)) continue;
+      ++visible;
+      double u = 0, v = 0;
+      if (!DecodeId(iu.at<cv::Vec3b>(r, c), tu.image.cols, &u) || !DecodeId(iv.at<cv::Vec3b>(r, c), tv.image.rows, &v))
+        continue;
+      if (u < 20 || v < 20 || u > tu.image.cols - 21 || v > tu.image.rows - 21) continue;  // border filtering
+      const Eigen::Vector3d en = enu_from_px * Eigen::Vector3d(u, v, 1);
+      const Eigen::Vector3d truth(en.x(), en.y(), relief.empty() ? 0.0 : relief.HeightAt(en.x(), en.y()));
+      const Eigen::Vector2d predicted = camera.Project(cam_from_world * truth);
+      const double err = (predicted - Eigen::Vector2d(c, r)).norm();
+      worst_px = std::max(worst_px, err), sum_px += err;
+      ++checked;
+      if (relief.empty() || (r % 2) || (c % 2)) continue;
+      // Nearest surface: the shown point is the first crossing of the pixel's ray.
+      const Eigen::Vector3d unit = (world_from_cam.rotation * camera.Unproject(Eigen::Vector2d(c, r))).normalized();
+      double t_hit = 0;
+      bool again = false;
+      ASSERT_TRUE(FirstHit(relief, world_from_cam.translation, unit, &t_hit, &again)) << c << "," << r;
+      if (again) ++*occluding_pixels;
+      // A surface behind the nearest one would be metres farther; the decoded point itself is
+      // good to ~0.02 texel (a few cm at grazing incidence).
+      if ((world_from_cam.translation + t_hit * unit - truth).norm() > 0.5) ++far_surface;
+    }
+  }
+  EXPECT_GT(visible, camera.width() * camera.height() / 2);
+  EXPECT_GT(checked, 0.9 * visible) << "pixels whose code survived the filtering (grazing views wash it out)";
+  EXPECT_LT(worst_px, 0.5) << "mean " << sum_px / checked << " px";
+  EXPECT_EQ(far_surface, 0) << "pixels that show a surface behind the nearest one";
+  std::cout << "ID texture: " << checked << "/" << visible << " pixels checked, mean " << sum_px / checked
+            << " px, worst " << worst_px << " px\n";
+}
+
+Rigid3d TiltedCamera(double pitch_rad, const Eigen::Vector3d& centre) {
+  // Looking north, tilted up from nadir by pitch, slightly rolled.
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()) *
+                                    Eigen::AngleAxisd(-pitch_rad, Eigen::Vector3d::UnitX()) *
+                                    Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitZ())),
+                 centre);
+}
+
+TEST(GroundRenderer, FlatFramesProjectOntoTruthWithinHalfAPixelAtEveryPixel) {
+  int occluding = 0;
+  ExpectIdTexturesProjectWithinHalfAPixel(HeightField(), TiltedCamera(0.5, {-10, -40, 45}), &occluding);
+}
+
+TEST(GroundRenderer, HillyFramesProjectOntoTruthWithinHalfAPixelAndHillsOcclude) {
+  HillsOptions o;
+  o.amplitude_m = 22;
+  o.wavelength_m = 90;
+  o.seed = 4;
+  const HeightField hills = MakeProceduralHills(o, {-160, -160}, {160, 160});
+  int occluding = 0;
+  ExpectIdTexturesProjectWithinHalfAPixel(hills, TiltedCamera(0.0, {5, -8, 60}), &occluding);  // nadir
+  ExpectIdTexturesProjectWithinHalfAPixel(hills, TiltedCamera(0.95, {0, 70, 38}), &occluding);  // oblique
+  EXPECT_GT(occluding, 50) << "(every 4th pixel) the oblique view must look over hills at hidden ground";
+}
+
+// Render time of the simulator's default camera over the default world, flat against the
+// default hills (world.relief=hills: ±15 m, 250 m wavelength), single thread. A measurement,
+// not a test (no timing assertion): run with --gtest_also_run_disabled_tests.
+TEST(GroundRendererTiming, DISABLED_FlatVersusHills) {
+  GroundTexture t;
+  t.gsd_m = 0.1;
+  t.image = cv::Mat(4000, 4000, CV_8UC3);
+  cv::randu(t.image, cv::Scalar::all(0), cv::Scalar::all(255));
+  const Camera camera = DistortedCamera();  // = config/cameras/sim_960x540.yaml
+  HillsOptions o;  // the scenario defaults
+  const HeightField hills = MakeProceduralHills(o, {-200, -200}, {200, 200});
+  const GroundRenderer flat(t, camera), hilly(t, camera, hills);
+  for (const auto& [name, renderer] : {std::pair<const char*, const GroundRenderer*>{"flat", &flat}, {"hills", &hilly}}) {
+    const auto t0 = std::chrono::steady_clock::now();
+    constexpr int kFrames = 20;
+    for (int i = 0; i < kFrames; ++i) {
+      renderer->Render(Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI + 0.02 * i, Eigen::Vector3d::UnitX())),
+                               Eigen::Vector3d(-40 + 4 * i, 10, 100)));
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    std::cout << name << ": " << ms / kFrames << " ms per 960x540 frame\n";
+  }
 }
 
 }  // namespace
