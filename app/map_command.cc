@@ -10,15 +10,14 @@
 #include <iostream>
 #include <map>
 
+#include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
 
-#include "blender/gain_compensation.h"
+#include "blender/height_grid_io.h"
 #include "blender/mosaic_export.h"
-#include "blender/orthorectifier.h"
+#include "blender/mosaic_session.h"
 #include "blender/raster_eval_metrics.h"
 #include "blender/tile_grid.h"
-#include "blender/tile_writer.h"
-#include "blender/tiled_blender.h"
 #include "core/camera_io.h"
 #include "core/config.h"
 #include "core/frame_source.h"
@@ -97,39 +96,6 @@ void WriteKeyframesCsv(const std::string& path, const std::vector<std::pair<Time
   if (!out) throw InputError(path, "write failed");
 }
 
-// Tiles collapsed since the last flush (the latest image of each), written in batches: a
-// tile is touched by many keyframes. Bounded by the tiles a batch of keyframes touches.
-using PendingTiles = std::map<TileKey, cv::Mat>;
-
-// Writes every pending tile and refreshes mosaic.vrt; returns the tiles written.
-// Blender rows run south (image rows); the tile grid's rows run north.
-int64_t FlushTiles(int level, PendingTiles* pending, TileWriter* writer) {
-  for (const auto& [key, bgra] : *pending) writer->WriteTile(TileId{level, key.col, -key.row - 1}, bgra);
-  const int64_t n = static_cast<int64_t>(pending->size());
-  pending->clear();
-  writer->UpdateVrt();
-  return n;
-}
-
-// The current mosaic (BGRA, alpha = covered) under a patch's rectangle of mosaic pixels;
-// tiles collapsed since the last flush are taken from `pending` instead of collapsed again.
-cv::Mat MosaicUnder(const TiledBlender& blender, const PendingTiles& pending, const cv::Rect& rect,
-                    int tile_px) {
-  cv::Mat out(rect.size(), CV_8UC4, cv::Scalar::all(0));
-  for (int row = blender.TileIndex(rect.y); row <= blender.TileIndex(rect.y + rect.height - 1); ++row) {
-    for (int col = blender.TileIndex(rect.x); col <= blender.TileIndex(rect.x + rect.width - 1); ++col) {
-      if (!blender.HasTile(col, row)) continue;
-      const cv::Rect tile(col * tile_px, row * tile_px, tile_px, tile_px);
-      const cv::Rect both = tile & rect;
-      if (both.empty()) continue;
-      const auto it = pending.find(TileKey{col, row});
-      const cv::Mat bgra = it != pending.end() ? it->second : blender.CollapseTile(col, row);
-      bgra(both - tile.tl()).copyTo(out(both - rect.tl()));
-    }
-  }
-  return out;
-}
-
 // How far keyframe b's rectified image is shifted against a's where they overlap, mosaic px
 // (phase correlation refined by Lucas-Kanade). False when the overlap is too small.
 bool PairShift(const OrthoPatch& a, const OrthoPatch& b, double* shift_px) {
@@ -171,21 +137,18 @@ int RunMap(const MapArgs& args, const AppConfig& config) {
   const UtmProjection utm = UtmProjection::FromEpsg(epsg);
   const TileGrid grid;
   const int level = grid.LevelForGsd(args.gsd_m > 0 ? args.gsd_m : MedianNadirGsd(in));
-  const MapPixelGrid pixels{grid.GsdM(level)};
-  OrthoOptions ortho_options;
-  ortho_options.max_view_angle_deg = config.blender.max_view_angle_deg;
-  const Orthorectifier ortho(in.camera, enu, utm, pixels, in.plane, ortho_options);
-  TiledBlender::Options blend_options;
-  blend_options.tile.num_bands = config.blender.num_bands;
-  blend_options.tile.tile_size_px = grid.tile_px();
-  blend_options.memory_budget_mb = config.blender.memory_budget_mb;
-  blend_options.spill_dir = args.out_dir + "/spill";
-  std::string why;
-  if (!blend_options.Check(&why)) throw InputError("blender options", why);
-  TiledBlender blender(blend_options);
-  TileWriter writer(args.out_dir, epsg, grid);
-  KeyframeWeightOptions weight_options;
-  weight_options.gsd_ref_m = pixels.gsd_m;
+  MosaicSession::Options session_options;
+  session_options.level = level;
+  session_options.ortho.max_view_angle_deg = config.blender.max_view_angle_deg;
+  session_options.num_bands = config.blender.num_bands;
+  session_options.memory_budget_mb = config.blender.memory_budget_mb;
+  session_options.gain.enabled = config.blender.gain_compensation;
+  session_options.enable_reblend = false;     // poses are final: keep nothing for re-blend
+  session_options.flush_every_keyframes = 0;  // flushed below, with the progress line
+  const HeightGrid ground = args.dem_path.empty() ? HeightGrid(in.plane) : HeightGridFromDem(args.dem_path, enu, in.plane);
+  if (!args.dem_path.empty()) std::cout << "map: ground from " << args.dem_path << ": " << ground.BriefReport() << "\n";
+  MosaicSession session(args.out_dir, in.camera, enu, epsg, grid, ground, session_options);
+  const MapPixelGrid& pixels = session.pixels();
   std::cout << "map: " << in.kind << ", " << in.world_from_cam.size() << " poses, " << utm.Name()
             << ", level " << level << " (" << pixels.gsd_m << " m/px), " << config.blender.num_bands << " bands\n";
 
@@ -194,11 +157,8 @@ int RunMap(const MapArgs& args, const AppConfig& config) {
   std::map<std::string, int> rejected;
   std::vector<std::pair<TimestampNs, Rigid3d>> used;
   std::vector<double> blend_ms, frame_ms;
-  PendingTiles pending;
-  OrthoPatch previous;                // --check-alignment: the last keyframe, before gain
+  OrthoPatch previous;                // --check-alignment: the last keyframe as blended
   std::vector<double> pair_shifts_px;  // its shift against the next one
-  GainOptions gain_options;
-  gain_options.enabled = config.blender.gain_compensation;
   std::vector<double> gains;
   int64_t seen = 0, tiles_written = 0;
   Frame frame;
@@ -209,47 +169,33 @@ int RunMap(const MapArgs& args, const AppConfig& config) {
       ++rejected["no pose at the frame's time"];
       continue;
     }
-    const auto f0 = Clock::now();
     const Rigid3d& pose = it->second;
-    const double height = in.plane.normal_in_enu.dot(pose.translation - in.plane.point_in_enu);
-    const cv::Mat source_weight = KeyframeWeight(frame.image.size(), in.camera.K(),
-                                                 pose.rotation.toRotationMatrix(), height, weight_options);
-    OrthoPatch patch = ortho.Rectify(frame.image, pose, &source_weight);
-    if (!patch.rejected.empty()) {
-      ++rejected[patch.rejected.substr(0, patch.rejected.find(':'))];
+    const KeyframeReport report = session.AddKeyframe(frame.index, frame.image, pose);
+    if (report.status != KeyframeReport::Status::kBlended) {
+      ++rejected[report.reason.substr(0, report.reason.find(':'))];
       continue;
     }
     double shift_px = 0;
-    if (args.check_alignment && !previous.bgr.empty() && PairShift(previous, patch, &shift_px)) {
+    if (args.check_alignment && !previous.bgr.empty() && PairShift(previous, report.patch, &shift_px)) {
       pair_shifts_px.push_back(shift_px);
     }
-    if (args.check_alignment) previous = patch;
-    const auto b0 = Clock::now();
-    // Exposure: match the keyframe to what is already blended where they overlap.
-    const cv::Rect rect(patch.offset_px, patch.bgr.size());
-    const cv::Vec3d gain = EstimateGain(patch.bgr, patch.valid, MosaicUnder(blender, pending, rect, grid.tile_px()), gain_options);
-    ApplyGain(gain, &patch.bgr);
-    gains.push_back((gain[0] + gain[1] + gain[2]) / 3);
-    blender.AddKeyframe(frame.index, patch.bgr, patch.weight, patch.offset_px);
-    for (const TileKey& key : blender.TakeDirtyTiles()) {
-      pending[key] = blender.CollapseTile(key.col, key.row);  // what a live viewer gets at once
-    }
-    const auto b1 = Clock::now();
-    blend_ms.push_back(std::chrono::duration<double, std::milli>(b1 - b0).count());
-    frame_ms.push_back(std::chrono::duration<double, std::milli>(b1 - f0).count());
+    if (args.check_alignment) previous = report.patch;
+    gains.push_back((report.gain[0] + report.gain[1] + report.gain[2]) / 3);
+    blend_ms.push_back(report.blend_ms);
+    frame_ms.push_back(report.rectify_ms + report.blend_ms);
     used.emplace_back(frame.t_v_ns, pose);
     if (used.size() % 25 == 0) {
-      tiles_written += FlushTiles(level, &pending, &writer);
+      tiles_written += session.Flush();
       std::printf("map: keyframe %zu (frame %lld/%lld), %zu tiles, median %.0f ms/keyframe\n", used.size(),
-                  static_cast<long long>(seen), static_cast<long long>(total), blender.num_tiles(), Median(frame_ms));
+                  static_cast<long long>(seen), static_cast<long long>(total), session.num_tiles(), Median(frame_ms));
       std::fflush(stdout);
     }
   }
-  tiles_written += FlushTiles(level, &pending, &writer);
+  tiles_written += session.Flush();
   WriteKeyframesCsv(args.out_dir + "/keyframes.csv", used, enu);
   std::printf("map: %zu keyframes blended into %zu tiles (%lld tile writes); median per keyframe: "
               "%.1f ms rectify+blend+collapse, %.1f ms blend+collapse\n",
-              used.size(), blender.num_tiles(), static_cast<long long>(tiles_written), Median(frame_ms), Median(blend_ms));
+              used.size(), session.num_tiles(), static_cast<long long>(tiles_written), Median(frame_ms), Median(blend_ms));
   if (!pair_shifts_px.empty()) {
     std::vector<double> sorted = pair_shifts_px;
     std::sort(sorted.begin(), sorted.end());
@@ -263,7 +209,8 @@ int RunMap(const MapArgs& args, const AppConfig& config) {
     std::printf("map: exposure gains %.3f .. %.3f (median %.3f)\n", *lo, *hi, Median(gains));
   }
   for (const auto& [reason, count] : rejected) std::printf("map: %d frame(s) skipped: %s\n", count, reason.c_str());
-  std::printf("map: mosaic %s (open in QGIS / gdalinfo), tiles in %s/tiles, %.1f s\n", writer.VrtPath().c_str(),
+  VLOG(1) << "map: " << session.MemoryReport();
+  std::printf("map: mosaic %s (open in QGIS / gdalinfo), tiles in %s/tiles, %.1f s\n", session.writer().VrtPath().c_str(),
               args.out_dir.c_str(), std::chrono::duration<double>(Clock::now() - t0).count());
   return used.empty() ? 1 : 0;
 }

@@ -18,6 +18,7 @@ struct MapArgs {
   double gsd_m = 0;      // mosaic GSD; 0 = the tile-grid level at the keyframes' median GSD
   bool force = false;    // write into a non-empty folder
   bool check_alignment = false;   // measure each keyframe's shift against the previous one
+  std::string dem_path;  // "" = the plane; else a DEM GeoTIFF as the height grid (its plane the fallback)
 };
 int RunMap(const MapArgs& args, const AppConfig& config);
 

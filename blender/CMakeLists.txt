@@ -15,6 +15,8 @@ orthofuse_add_library(
     tile_grid.cc
     tile_writer.cc
     mosaic_export.cc
+    mosaic_session.cc
+    height_grid_io.cc
   PUBLIC_LINK
     orthofuse_gps_sync
   PRIVATE_LINK
@@ -36,3 +38,7 @@ orthofuse_add_test(NAME blender/tiled_blender SRCS tiled_blender_test.cc LINK or
 orthofuse_add_test(NAME blender/tile_store SRCS tile_store_test.cc LINK orthofuse_blender)
 orthofuse_add_test(NAME blender/orthorectifier SRCS orthorectifier_test.cc LINK orthofuse_blender orthofuse_render)
 orthofuse_add_test(NAME blender/gain_compensation SRCS gain_compensation_test.cc LINK orthofuse_blender)
+# The mapping session: rectify + blend + write, re-blend on pose and ground changes, tile events.
+orthofuse_add_test(NAME blender/mosaic_session SRCS mosaic_session_test.cc LINK orthofuse_blender orthofuse_render)
+# A HeightGrid from a DEM GeoTIFF (ellipsoidal heights → session ENU).
+orthofuse_add_test(NAME blender/height_grid_io SRCS height_grid_io_test.cc LINK orthofuse_blender GDAL::GDAL)

@@ -29,26 +29,101 @@ bool OrthoOptions::Check(std::string* reason) const {
     *reason = "lattice_px: must be in [1, 64]";
     return false;
   }
+  if (!(surface_incidence_power >= 0 && surface_incidence_power <= 8)) {
+    *reason = "surface_incidence_power: must be in [0, 8]";
+    return false;
+  }
   return true;
 }
 
 Orthorectifier::Orthorectifier(const Camera& camera, const LocalEnu& enu,
                                const MapProjection& map, const MapPixelGrid& grid,
                                const GroundPlane& plane, const OrthoOptions& options)
-    : camera_(camera), enu_(enu), map_(map), grid_(grid), plane_(plane), options_(options) {}
+    : Orthorectifier(camera, enu, map, grid, HeightGrid(plane), options) {}
+
+Orthorectifier::Orthorectifier(const Camera& camera, const LocalEnu& enu,
+                               const MapProjection& map, const MapPixelGrid& grid,
+                               const HeightGrid& ground, const OrthoOptions& options)
+    : camera_(camera), enu_(enu), map_(map), grid_(grid), plane_(ground.fallback()),
+      ground_(ground.Snapshot()), options_(options) {}
 
 Eigen::Vector3d Orthorectifier::GroundAt(const Eigen::Vector2d& en) const {
   LatLon ll;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   if (!map_.TryReverse(en, &ll)) return Eigen::Vector3d(nan, nan, nan);
-  // The point of the local vertical through (lat, lon) that lies on the ENU plane.
+  // The point of the local vertical through (lat, lon) that lies on the ground model; on
+  // relief a few more steps, as the height under the moving point changes.
   double h = plane_.point_in_enu.z();
   Eigen::Vector3d p;
-  for (int i = 0; i < 3; ++i) {
+  const int steps = ground_.empty() ? 3 : 6;
+  for (int i = 0; i < steps; ++i) {
     p = enu_.Forward(Geodetic{ll.lat_deg, ll.lon_deg, enu_.origin().alt_m + h});
-    h += plane_.HeightAt(p.x(), p.y()) - p.z();
+    h += ground_.HeightAt(p.x(), p.y()) - p.z();
   }
   return p;
+}
+
+double Orthorectifier::HeightAboveGround(const Eigen::Vector3d& centre) const {
+  if (ground_.empty()) return plane_.normal_in_enu.dot(centre - plane_.point_in_enu);
+  return centre.z() - ground_.HeightAt(centre.x(), centre.y());
+}
+
+bool Orthorectifier::IntersectGround(const Eigen::Vector3d& centre, const Eigen::Vector3d& ray,
+                                     Eigen::Vector3d* p_in_enu) const {
+  const Eigen::Vector3d& n = plane_.normal_in_enu;
+  const double down = -ray.dot(n);
+  if (!(down > 1e-9)) return false;
+  // On the plane first (exact, and all there is without cells).
+  double t = n.dot(centre - plane_.point_in_enu) / down;
+  if (!(t > 0)) return false;
+  if (ground_.empty()) {
+    *p_in_enu = centre + t * ray;
+    return true;
+  }
+  // Relief: fixed-point steps t ← (z_c − h(x(t), y(t))) / −r_z, which converge where the
+  // slope times the ray's tan(off-nadir) is below 1 (always within the 85° clip on a coarse,
+  // smooth grid); damped so that steeper spots settle instead of oscillating.
+  if (!(-ray.z() > 1e-9)) return false;
+  for (int it = 0; it < 50; ++it) {
+    const Eigen::Vector3d p = centre + t * ray;
+    const double t_new = (centre.z() - ground_.HeightAt(p.x(), p.y())) / -ray.z();
+    const double step = t_new - t;
+    t += it < 10 ? step : 0.5 * step;
+    if (std::fabs(step) * ray.norm() < 1e-4) {
+      if (!(t > 0)) return false;
+      *p_in_enu = centre + t * ray;
+      return true;
+    }
+  }
+  return false;
+}
+
+std::vector<Eigen::Vector2d> Orthorectifier::FootprintSamples(const Rigid3d& world_from_cam, int n) const {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double cos_max = std::cos(options_.max_view_angle_deg * kDeg);
+  std::vector<Eigen::Vector2d> out;
+  n = std::max(n, 2);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector2d px(-0.5 + camera_.width() * i / (n - 1.0), -0.5 + camera_.height() * j / (n - 1.0));
+      const Eigen::Vector3d ray = world_from_cam.rotation * camera_.Unproject(px);
+      Eigen::Vector3d ground;
+      Eigen::Vector2d en;
+      LatLon ll;
+      if (-ray.normalized().dot(plane_.normal_in_enu) < cos_max ||
+          !IntersectGround(world_from_cam.translation, ray, &ground)) {
+        out.emplace_back(nan, nan);
+        continue;
+      }
+      const Geodetic g = enu_.Reverse(ground);
+      if (!map_.TryForward(LatLon{g.lat_deg, g.lon_deg}, &en)) {
+        out.emplace_back(nan, nan);
+        continue;
+      }
+      out.push_back(grid_.PixelFromMap(en));
+    }
+  }
+  return out;
 }
 
 OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_from_cam,
@@ -57,7 +132,7 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
   const Eigen::Vector3d centre = world_from_cam.translation;
   const Eigen::Vector3d& n = plane_.normal_in_enu;
   const double cos_max = std::cos(options_.max_view_angle_deg * kDeg);
-  const double height = n.dot(centre - plane_.point_in_enu);  // above the plane, metres
+  const double height = HeightAboveGround(centre);  // metres
   if (!(height > 0)) {
     patch.rejected = "camera is not above the ground plane";
     return patch;
@@ -84,7 +159,12 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
       }
       ray = ((1 - inside) * axis + inside * ray).normalized();
     }
-    const Eigen::Vector3d ground = centre + (height / -ray.dot(n)) * ray;
+    Eigen::Vector3d ground;
+    if (ground_.empty()) {
+      ground = centre + (height / -ray.dot(n)) * ray;
+    } else if (!IntersectGround(centre, ray, &ground)) {
+      continue;
+    }
     const Geodetic g = enu_.Reverse(ground);
     Eigen::Vector2d en;
     if (!map_.TryForward(LatLon{g.lat_deg, g.lon_deg}, &en)) continue;
@@ -115,6 +195,9 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
   const int step = options_.lattice_px;
   const cv::Size lattice_size(size.width / step + 2, size.height / step + 2);
   cv::Mat lu(lattice_size, CV_32F), lv(lattice_size, CV_32F), lcos(lattice_size, CV_32F);
+  // On relief: the weight factor (cos local / cos plane)^p per node.
+  const bool relief = !ground_.empty();
+  cv::Mat lfactor(lattice_size, CV_32F, cv::Scalar(1.0f)), lplane(lattice_size, CV_32F, cv::Scalar(0.0f));
   const Rigid3d cam_from_world = world_from_cam.Inverse();
   for (int j = 0; j < lattice_size.height; ++j) {
     for (int i = 0; i < lattice_size.width; ++i) {
@@ -124,12 +207,24 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
       const bool ok = std::isfinite(src.x()) && std::isfinite(ground.x());
       lu.at<float>(j, i) = ok ? static_cast<float>(src.x()) : -1e6f;
       lv.at<float>(j, i) = ok ? static_cast<float>(src.y()) : -1e6f;
-      lcos.at<float>(j, i) = ok ? static_cast<float>(-(ground - centre).normalized().dot(n)) : 0.0f;
+      const Eigen::Vector3d view = ok ? (ground - centre).normalized() : Eigen::Vector3d::Zero();
+      if (!relief) {
+        lcos.at<float>(j, i) = ok ? static_cast<float>(-view.dot(n)) : 0.0f;
+        continue;
+      }
+      const double cos_plane = -view.dot(n);
+      const double cos_local = ok ? std::max(0.0, -view.dot(ground_.NormalAt(ground.x(), ground.y()))) : 0.0;
+      lcos.at<float>(j, i) = static_cast<float>(cos_local);
+      lplane.at<float>(j, i) = ok ? static_cast<float>(cos_plane) : 0.0f;
+      lfactor.at<float>(j, i) = cos_plane > 1e-6 ? static_cast<float>(std::pow(
+          cos_local / cos_plane, options_.surface_incidence_power)) : 0.0f;
     }
   }
   cv::Mat lattice;
-  cv::merge(std::vector<cv::Mat>{lu, lv, lcos}, lattice);
-  std::vector<cv::Mat> dense;  // source u, source v, cos(incidence): one interpolation pass
+  std::vector<cv::Mat> channels{lu, lv, lcos};
+  if (relief) channels.insert(channels.end(), {lfactor, lplane});
+  cv::merge(channels, lattice);
+  std::vector<cv::Mat> dense;  // source u, source v, cos(incidence)[, factor, cos plane]: one pass
   cv::split(UpsampleLattice(lattice, size, step), dense);
   const cv::Mat& map_u = dense[0];
   const cv::Mat& map_v = dense[1];
@@ -142,7 +237,8 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
   for (int r = 0; r < size.height; ++r) {
     const float* u = map_u.ptr<float>(r);
     const float* v = map_v.ptr<float>(r);
-    const float* c = patch.cos_incidence.ptr<float>(r);
+    // The view-angle clip is against the plane's normal, also on relief.
+    const float* c = (relief ? dense[4] : patch.cos_incidence).ptr<float>(r);
     uchar* ok = patch.valid.ptr<uchar>(r);
     float* rad = patch.centre_radius.ptr<float>(r);
     for (int x = 0; x < size.width; ++x) {
@@ -156,6 +252,7 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
   } else {
     patch.weight = cv::Mat(size, CV_32F, cv::Scalar(1.0f));
   }
+  if (relief) patch.weight = patch.weight.mul(dense[3]);  // local incidence, 0 on back faces
   patch.weight.setTo(0.0f, patch.valid == 0);
   return patch;
 }

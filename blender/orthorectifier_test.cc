@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "blender/raster_eval_metrics.h"
 #include "render/ground_view.h"
 #include "render/procedural_ground.h"
 
@@ -90,6 +91,116 @@ TEST_F(OrthorectifierTest, RejectsObliqueAndUndergroundViews) {
   const OrthoPatch patch = ortho.Rectify(frame, tilted);
   ASSERT_TRUE(patch.rejected.empty()) << patch.rejected;
   EXPECT_LT(patch.bgr.rows * 0.1, 2 * 50 * std::tan(50 * M_PI / 180) + 1);
+}
+
+// Relief: a 15 m hill (a 5 m height grid) 20 m east of the nadir point of a camera 80 m up.
+// The frame is synthesised from the true surface by marching each pixel's ray (independent of
+// the rectifier's intersection); rectified on the true grid, the hill lands where the truth
+// ortho has it (< 0.5 px); rectified on the flat plane it is displaced by metres.
+class ReliefTest : public OrthorectifierTest {
+ protected:
+  static double Hill(double x, double y) {
+    const double r2 = (x - 20) * (x - 20) + y * y;
+    return 15.0 * std::exp(-r2 / (2 * 12.0 * 12.0));
+  }
+
+  HeightGrid TrueGrid() const {
+    HeightGrid grid;
+    std::vector<HeightGrid::CellValue> cells;
+    for (int i = -12; i < 16; ++i) {
+      for (int j = -14; j < 14; ++j) cells.push_back({i, j, Hill((i + 0.5) * 5, (j + 0.5) * 5)});
+    }
+    grid.SetCellHeights(cells);
+    return grid;
+  }
+
+  // Texture pixel coordinates (for cv::remap) of ENU ground points.
+  void TextureCoords(double x, double y, float* u, float* v) const {
+    const Eigen::Vector3d t = texture_.EnuFromPixel().inverse() * Eigen::Vector3d(x, y, 1);
+    *u = static_cast<float>(t.x());
+    *v = static_cast<float>(t.y());
+  }
+
+  // What the camera sees of the textured surface `grid`: ray marching (0.25 m steps from
+  // above the hill top, then bisection) per pixel.
+  cv::Mat Render(const Camera& camera, const Rigid3d& pose, const HeightGrid& grid) const {
+    cv::Mat mu(camera.height(), camera.width(), CV_32F), mv(mu.size(), CV_32F);
+    const Eigen::Vector3d c = pose.translation;
+    for (int r = 0; r < camera.height(); ++r) {
+      for (int col = 0; col < camera.width(); ++col) {
+        const Eigen::Vector3d ray = pose.rotation * camera.Unproject(Eigen::Vector2d(col, r));
+        double t0 = (c.z() - 16.0) / -ray.z(), t1 = t0;
+        while ((c + t1 * ray).z() > grid.HeightAt((c + t1 * ray).x(), (c + t1 * ray).y())) t0 = t1, t1 += 0.25;
+        for (int it = 0; it < 30; ++it) {
+          const double m = 0.5 * (t0 + t1);
+          const Eigen::Vector3d p = c + m * ray;
+          (p.z() > grid.HeightAt(p.x(), p.y()) ? t0 : t1) = m;
+        }
+        const Eigen::Vector3d p = c + t0 * ray;
+        TextureCoords(p.x(), p.y(), &mu.at<float>(r, col), &mv.at<float>(r, col));
+      }
+    }
+    cv::Mat image;
+    cv::remap(texture_.image, image, mu, mv, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    return image;
+  }
+
+  // Shift (mosaic px) of the patch against the truth ortho in a 240 px window on the hill.
+  double HillShift(const OrthoPatch& patch) const {
+    Eigen::Vector2d en;
+    const Geodetic g = enu_.Reverse(Eigen::Vector3d(20, 0, 0));
+    EXPECT_TRUE(utm_.TryForward(LatLon{g.lat_deg, g.lon_deg}, &en));
+    const Eigen::Vector2d px = grid_.PixelFromMap(en);
+    const cv::Rect window(static_cast<int>(px.x()) - 120 - patch.offset_px.x,
+                          static_cast<int>(px.y()) - 120 - patch.offset_px.y, 240, 240);
+    EXPECT_EQ(window & cv::Rect(0, 0, patch.bgr.cols, patch.bgr.rows), window) << "the hill is in the patch";
+    cv::Mat mu(window.size(), CV_32F), mv(window.size(), CV_32F);
+    for (int r = 0; r < window.height; ++r) {
+      for (int c = 0; c < window.width; ++c) {
+        LatLon ll;
+        utm_.TryReverse(grid_.MapFromPixel(patch.offset_px.x + window.x + c, patch.offset_px.y + window.y + r), &ll);
+        const Eigen::Vector3d e = enu_.Forward(Geodetic{ll.lat_deg, ll.lon_deg, enu_.origin().alt_m});
+        TextureCoords(e.x(), e.y(), &mu.at<float>(r, c), &mv.at<float>(r, c));
+      }
+    }
+    cv::Mat truth, a, b;
+    cv::remap(texture_.image, truth, mu, mv, cv::INTER_LINEAR);
+    cv::cvtColor(truth, a, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(patch.bgr(window), b, cv::COLOR_BGR2GRAY);
+    a.convertTo(a, CV_32F);
+    b.convertTo(b, CV_32F);
+    double response = 0;
+    const cv::Point2d d = MaskedPhaseShift(a, b, patch.valid(window), 512, &response);
+    return std::hypot(d.x, d.y);
+  }
+};
+
+TEST_F(ReliefTest, HeightGridRectifiesTheHillInPlace) {
+  const Camera camera = Camera::Pinhole(640, 480, 400, 400, 319.5, 239.5);
+  const Rigid3d pose(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())), Eigen::Vector3d(0, 0, 80));
+  const HeightGrid grid = TrueGrid();
+  const cv::Mat frame = Render(camera, pose, grid);
+  const OrthoPatch on_grid = Orthorectifier(camera, enu_, utm_, grid_, grid, OrthoOptions()).Rectify(frame, pose);
+  const OrthoPatch on_plane = Orthorectifier(camera, enu_, utm_, grid_, GroundPlane(), OrthoOptions()).Rectify(frame, pose);
+  ASSERT_TRUE(on_grid.rejected.empty()) << on_grid.rejected;
+  ASSERT_TRUE(on_plane.rejected.empty()) << on_plane.rejected;
+  const double grid_shift = HillShift(on_grid), plane_shift = HillShift(on_plane);
+  std::printf("hill: shift against truth %.2f px on the height grid, %.1f px on the plane\n", grid_shift, plane_shift);
+  EXPECT_LT(grid_shift, 0.5);
+  EXPECT_GT(plane_shift, 10.0) << "15 m of relief 20 m off-nadir from 80 m: ~3.7 m = 37 px";
+  // The weights' incidence is the local surface's: the hill's flank that faces the camera
+  // (west of its top) is seen more head-on than the plane there, the far flank less.
+  const auto at = [&](const OrthoPatch& p, double x) {
+    Eigen::Vector2d en;
+    const Geodetic g = enu_.Reverse(Eigen::Vector3d(x, 0, Hill(x, 0)));
+    utm_.TryForward(LatLon{g.lat_deg, g.lon_deg}, &en);
+    const Eigen::Vector2d px = grid_.PixelFromMap(en);
+    return p.cos_incidence.at<float>(static_cast<int>(px.y()) - p.offset_px.y, static_cast<int>(px.x()) - p.offset_px.x);
+  };
+  std::printf("cos incidence at x = 10 / 30 m: grid %.3f / %.3f, plane %.3f / %.3f\n", at(on_grid, 10), at(on_grid, 30),
+              at(on_plane, 10), at(on_plane, 30));
+  EXPECT_LT(at(on_grid, 10), at(on_plane, 10) - 0.05);
+  EXPECT_LT(at(on_grid, 30), at(on_grid, 10) - 0.05);
 }
 
 }  // namespace

@@ -1,11 +1,13 @@
 #include "blender/tile_store.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 
 #include <glog/logging.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "core/input_error.h"
 
@@ -114,7 +116,9 @@ int64_t ReadSpillFile(const std::string& path, size_t num_header, std::vector<in
   for (int64_t i = 0; i < counts[2]; ++i) {
     int32_t shape[3];
     if (!ReadAll(f.get(), shape, sizeof(shape))) return fail("truncated matrix header");
-    if (shape[1] < 0 || shape[2] < 0 || shape[1] > (1 << 16) || shape[2] > (1 << 16)) {
+    // Patches are at most 2^16 px a side; an encoded (PNG) blob is one long row.
+    if (shape[1] < 0 || shape[2] < 0 || shape[1] > (1 << 16) || shape[2] > (1 << 30) ||
+        static_cast<int64_t>(shape[1]) * shape[2] > (int64_t{1} << 30)) {
       return fail("bad matrix size");
     }
     cv::Mat m(shape[1], shape[2], shape[0]);
@@ -128,9 +132,71 @@ size_t CachedKeyframe::MemoryBytes() const {
   return sizeof(*this) + bgr.total() * bgr.elemSize() + weight.total() * weight.elemSize();
 }
 
+namespace {
+
+// Spill layouts of a keyframe patch (header[2]).
+constexpr int64_t kRawPatch = 0;      // raw bgr + raw float weight
+constexpr int64_t kCompactPatch = 1;  // PNG bgr + 16-bit PNG of the quantised weight
+
+// A lossless PNG of `image` (8- or 16-bit, 1/3/4 channels) as one CV_8U row; fast
+// compression level: spills are on the blender thread's path.
+bool EncodePng(const cv::Mat& image, cv::Mat* blob) {
+  std::vector<uchar> buf;
+  if (!cv::imencode(".png", image, buf, {cv::IMWRITE_PNG_COMPRESSION, 1})) return false;
+  *blob = cv::Mat(1, static_cast<int>(buf.size()), CV_8U);
+  std::copy(buf.begin(), buf.end(), blob->data);
+  return true;
+}
+
+cv::Mat DecodePng(const cv::Mat& blob) {
+  if (blob.type() != CV_8U || blob.empty()) return cv::Mat();
+  return cv::imdecode(blob, cv::IMREAD_UNCHANGED);
+}
+
+float FloatFromBits(int64_t bits) {
+  const uint32_t b = static_cast<uint32_t>(bits);
+  float f;
+  std::memcpy(&f, &b, sizeof(f));
+  return f;
+}
+
+int64_t BitsFromFloat(float f) {
+  uint32_t b;
+  std::memcpy(&b, &f, sizeof(b));
+  return b;
+}
+
+// q (CV_16U) → weight (CV_32F); the one formula both the quantiser and the decoder use.
+cv::Mat Dequantize(const cv::Mat& q, float scale) {
+  cv::Mat w;
+  q.convertTo(w, CV_32F, scale);
+  return w;
+}
+
+}  // namespace
+
+cv::Mat QuantizeWeight(const cv::Mat& weight, float* scale) {
+  double max_w = 0;
+  cv::minMaxLoc(weight, nullptr, &max_w);
+  *scale = max_w > 0 ? static_cast<float>(max_w / 65535.0) : 1.0f;
+  cv::Mat q;
+  weight.convertTo(q, CV_16U, 1.0 / *scale);  // rounds to nearest, saturates at 0 and 65535
+  return Dequantize(q, *scale);
+}
+
 bool CachedKeyframe::Serialize(const std::string& path, std::string* error,
                                int64_t* bytes) const {
-  *bytes = WriteSpillFile(path, {offset.x, offset.y}, {bgr, weight}, error);
+  if (weight_scale > 0 && bgr.type() == CV_8UC3) {
+    cv::Mat q, png_bgr, png_q;
+    weight.convertTo(q, CV_16U, 1.0 / weight_scale);
+    if (EncodePng(bgr, &png_bgr) && EncodePng(q, &png_q)) {
+      *bytes = WriteSpillFile(path, {offset.x, offset.y, kCompactPatch, BitsFromFloat(weight_scale)},
+                              {png_bgr, png_q}, error);
+      return *bytes >= 0;
+    }
+    LOG(WARNING) << "TileStore: PNG encoding failed, spilling " << path << " raw";
+  }
+  *bytes = WriteSpillFile(path, {offset.x, offset.y, kRawPatch, 0}, {bgr, weight}, error);
   return *bytes >= 0;
 }
 
@@ -139,17 +205,49 @@ std::unique_ptr<CachedKeyframe> CachedKeyframe::Deserialize(const std::string& p
                                                             int64_t* bytes) {
   std::vector<int64_t> header;
   std::vector<cv::Mat> mats;
-  *bytes = ReadSpillFile(path, 2, &header, &mats, error);
+  *bytes = ReadSpillFile(path, 4, &header, &mats, error);
   if (*bytes < 0) return nullptr;
-  if (mats.size() != 2 || mats[1].type() != CV_32FC1 || mats[0].size() != mats[1].size()) {
+  auto keyframe = std::make_unique<CachedKeyframe>();
+  if (mats.size() == 2 && header[2] == kCompactPatch) {
+    keyframe->weight_scale = FloatFromBits(header[3]);
+    keyframe->bgr = DecodePng(mats[0]);
+    const cv::Mat q = DecodePng(mats[1]);
+    if (q.type() == CV_16UC1) keyframe->weight = Dequantize(q, keyframe->weight_scale);
+  } else if (mats.size() == 2 && header[2] == kRawPatch) {
+    keyframe->bgr = mats[0];
+    keyframe->weight = mats[1];
+  }
+  if (keyframe->bgr.empty() || keyframe->weight.type() != CV_32FC1 ||
+      keyframe->bgr.size() != keyframe->weight.size()) {
     *error = path + ": not a keyframe patch";
     return nullptr;
   }
-  auto keyframe = std::make_unique<CachedKeyframe>();
-  keyframe->bgr = mats[0];
-  keyframe->weight = mats[1];
   keyframe->offset = cv::Point(static_cast<int>(header[0]), static_cast<int>(header[1]));
   return keyframe;
+}
+
+size_t SourceImage::MemoryBytes() const { return sizeof(*this) + image.total() * image.elemSize(); }
+
+bool SourceImage::Serialize(const std::string& path, std::string* error, int64_t* bytes) const {
+  cv::Mat png;
+  const bool compact = image.depth() == CV_8U && EncodePng(image, &png);
+  *bytes = WriteSpillFile(path, {compact ? kCompactPatch : kRawPatch}, {compact ? png : image}, error);
+  return *bytes >= 0;
+}
+
+std::unique_ptr<SourceImage> SourceImage::Deserialize(const std::string& path, std::string* error,
+                                                      int64_t* bytes) {
+  std::vector<int64_t> header;
+  std::vector<cv::Mat> mats;
+  *bytes = ReadSpillFile(path, 1, &header, &mats, error);
+  if (*bytes < 0) return nullptr;
+  auto source = std::make_unique<SourceImage>();
+  if (mats.size() == 1) source->image = header[0] == kCompactPatch ? DecodePng(mats[0]) : mats[0];
+  if (source->image.empty()) {
+    *error = path + ": not a source image";
+    return nullptr;
+  }
+  return source;
 }
 
 TileStore::Codec TileCodec(const MultibandTile::Options& tile_options) {
@@ -167,6 +265,13 @@ KeyframeStore::Codec KeyframeCodec() {
   KeyframeStore::Codec codec;
   codec.file_name = [](const int64_t& id) { return "kf_" + std::to_string(id) + ".kf"; };
   codec.load = &CachedKeyframe::Deserialize;
+  return codec;
+}
+
+SourceImageStore::Codec SourceImageCodec() {
+  SourceImageStore::Codec codec;
+  codec.file_name = [](const int64_t& id) { return "src_" + std::to_string(id) + ".img"; };
+  codec.load = &SourceImage::Deserialize;
   return codec;
 }
 
@@ -308,5 +413,6 @@ bool SpillStore<K, V, H>::Spill(const K& key, Entry* entry) {
 
 template class SpillStore<TileKey, MultibandTile, TileKeyHash>;
 template class SpillStore<int64_t, CachedKeyframe>;
+template class SpillStore<int64_t, SourceImage>;
 
 }  // namespace orthofuse

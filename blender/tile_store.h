@@ -86,15 +86,36 @@ struct CachedKeyframe {
   cv::Mat bgr;       // CV_8UC3 or CV_32FC3, mosaic px
   cv::Mat weight;    // CV_32FC1, same size
   cv::Point offset;  // top-left pixel, mosaic px
+  // > 0: every weight is exactly DequantizeWeight(q, weight_scale) for a 16-bit q (see
+  // QuantizeWeight), so the spill file stores q (16-bit PNG) instead of float32.
+  float weight_scale = 0.0f;
   // Bytes of the pixel data (shared with the caller's Mats, counted in full).
   size_t MemoryBytes() const;
-  // Spill-file I/O, bit-exact; see WriteSpillFile(). Return false with *error on failure.
+  // Spill-file I/O, bit-exact; see WriteSpillFile(). A CV_8UC3 patch is stored as a
+  // lossless PNG, a quantised weight as a 16-bit PNG (a compact file, ~5-10x smaller than
+  // raw float32); anything else raw. Return false with *error on failure.
   bool Serialize(const std::string& path, std::string* error, int64_t* bytes) const;
   static std::unique_ptr<CachedKeyframe> Deserialize(const std::string& path,
                                                      std::string* error, int64_t* bytes);
 };
 
-// Defined in tile_store.cc and instantiated there for TileStore and KeyframeStore only.
+// Rounds a CV_32FC1 weight (>= 0) to 65536 levels of max/65535: returns the rounded weight
+// (every value exactly representable, so a spilled-and-restored copy is bit-identical) and
+// its *scale. Relative error <= 1/131070 of the patch maximum.
+cv::Mat QuantizeWeight(const cv::Mat& weight, float* scale);
+
+// A keyframe's source image kept for re-rectification (MosaicSession with re-blend). Spilled
+// as a lossless PNG (8-bit images) or raw.
+struct SourceImage {
+  cv::Mat image;  // CV_8UC1/3/4 (or any type, stored raw), the keyframe as it came
+  size_t MemoryBytes() const;
+  bool Serialize(const std::string& path, std::string* error, int64_t* bytes) const;
+  static std::unique_ptr<SourceImage> Deserialize(const std::string& path, std::string* error,
+                                                  int64_t* bytes);
+};
+
+// Defined in tile_store.cc and instantiated there for TileStore, KeyframeStore and
+// SourceImageStore only.
 template <typename Key, typename Value, typename Hash = std::hash<Key>>
 class SpillStore {
  public:
@@ -172,9 +193,12 @@ class SpillStore {
 using TileStore = SpillStore<TileKey, MultibandTile, TileKeyHash>;
 // The blender's keyframe cache, spilled as `kf_<id>.kf`.
 using KeyframeStore = SpillStore<int64_t, CachedKeyframe>;
+// The session's kept source images, spilled as `src_<id>.img`.
+using SourceImageStore = SpillStore<int64_t, SourceImage>;
 
 // Codecs of the two stores; tiles are read back with (and checked against) `tile_options`.
 TileStore::Codec TileCodec(const MultibandTile::Options& tile_options);
 KeyframeStore::Codec KeyframeCodec();
+SourceImageStore::Codec SourceImageCodec();
 
 }  // namespace orthofuse

@@ -210,6 +210,84 @@ TEST(TileStore, UnwritableSpillDirIsInputErrorAndLosesNothing) {
   ExpectIdentical(roomy, full, scratch);
 }
 
+// Item 4 of the SLAM-era back end: a quantised keyframe patch spills as a compact PNG pair and
+// comes back bit-exactly, so its removal stays exact.
+TEST(KeyframeSpill, CompactPatchRoundTripIsBitExactAndSmall) {
+  const std::string dir = FreshDir("compact");
+  const Patch p = MakePatch(cv::Size(600, 400), 9, cv::Point(-30, 70));
+  CachedKeyframe raw{p.bgr, p.weight, p.offset};
+  CachedKeyframe compact{p.bgr, cv::Mat(), p.offset};
+  compact.weight = QuantizeWeight(p.weight, &compact.weight_scale);
+  EXPECT_GT(compact.weight_scale, 0.0f);
+  EXPECT_LE(cv::norm(compact.weight, p.weight, cv::NORM_INF), compact.weight_scale * 0.5 + 1e-7);
+  std::string error;
+  int64_t raw_bytes = 0, compact_bytes = 0, read = 0;
+  ASSERT_TRUE(raw.Serialize(dir + "/raw.kf", &error, &raw_bytes)) << error;
+  ASSERT_TRUE(compact.Serialize(dir + "/compact.kf", &error, &compact_bytes)) << error;
+  std::printf("keyframe patch 600x400: raw %lld bytes, compact %lld bytes\n", static_cast<long long>(raw_bytes),
+              static_cast<long long>(compact_bytes));
+  EXPECT_LT(compact_bytes * 2, raw_bytes);
+  auto back = CachedKeyframe::Deserialize(dir + "/compact.kf", &error, &read);
+  ASSERT_NE(back, nullptr) << error;
+  EXPECT_EQ(read, compact_bytes);
+  EXPECT_EQ(back->offset, p.offset);
+  EXPECT_EQ(back->weight_scale, compact.weight_scale);
+  EXPECT_EQ(cv::norm(back->bgr, p.bgr, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::countNonZero(back->weight != compact.weight), 0) << "bit-exact weights";
+  auto back_raw = CachedKeyframe::Deserialize(dir + "/raw.kf", &error, &read);
+  ASSERT_NE(back_raw, nullptr) << error;
+  EXPECT_EQ(cv::countNonZero(back_raw->weight != p.weight), 0);
+  // Source images: lossless PNG.
+  SourceImage source{p.bgr};
+  ASSERT_TRUE(source.Serialize(dir + "/s.img", &error, &compact_bytes)) << error;
+  auto source_back = SourceImage::Deserialize(dir + "/s.img", &error, &read);
+  ASSERT_NE(source_back, nullptr) << error;
+  EXPECT_EQ(cv::norm(source_back->image, p.bgr, cv::NORM_INF), 0.0);
+  EXPECT_EQ(SourceImage::Deserialize(dir + "/raw.kf", &error, &read), nullptr) << "a patch is no source image";
+}
+
+TEST(TileStore, QuantizedReblendWithSpilledKeyframesIsExact) {
+  const std::string dir = FreshDir("quantized"), scratch = FreshDir("quantized_scratch");
+  std::vector<Patch> patches = Survey();
+  TiledBlender::Options o = BlenderOptions(1, dir + "/spill");
+  o.quantize_keyframe_weights = true;
+  TiledBlender tiny(o);
+  o.memory_budget_mb = 1 << 20;
+  o.spill_dir = "";
+  TiledBlender full(o);
+  for (size_t i = 0; i < patches.size(); ++i) {
+    tiny.AddKeyframe(static_cast<int64_t>(i), patches[i].bgr, patches[i].weight, patches[i].offset);
+    full.AddKeyframe(static_cast<int64_t>(i), patches[i].bgr, patches[i].weight, patches[i].offset);
+  }
+  EXPECT_GT(tiny.keyframe_stats().spilled, 10);
+  for (int64_t id : {3, 8}) {
+    Patch& m = patches[id];
+    m.offset += cv::Point(23, -17);
+    tiny.UpdateKeyframe(id, m.bgr, m.weight, m.offset);
+    full.UpdateKeyframe(id, m.bgr, m.weight, m.offset);
+  }
+  EXPECT_GT(tiny.keyframe_stats().restored, 0);
+  ExpectIdentical(tiny, full, scratch);
+}
+
+TEST(TileStore, WithoutKeptKeyframesNothingIsCachedOrSpilled) {
+  const std::string dir = FreshDir("nokeep");
+  TiledBlender::Options o = BlenderOptions(1, dir + "/spill");
+  o.keep_keyframes = false;
+  TiledBlender blender(o);
+  const std::vector<Patch> patches = Survey();
+  for (size_t i = 0; i < patches.size(); ++i) {
+    blender.AddKeyframe(static_cast<int64_t>(i), patches[i].bgr, patches[i].weight, patches[i].offset);
+  }
+  EXPECT_EQ(blender.num_keyframes(), patches.size());
+  EXPECT_EQ(blender.keyframe_stats().spilled, 0);
+  EXPECT_EQ(blender.keyframe_stats().peak_resident_bytes, 0u);
+  EXPECT_GT(blender.tile_stats().spilled, 0) << "tiles still spill under the budget";
+  EXPECT_TRUE(blender.AddKeyframe(0, patches[0].bgr, patches[0].weight, patches[0].offset).empty());
+  EXPECT_TRUE(blender.RemoveKeyframe(0).empty()) << "no cached patch: nothing to remove";
+  EXPECT_EQ(blender.num_keyframes(), patches.size());
+}
+
 TEST(TiledBlenderOptions, CheckNamesTheBudgetFields) {
   std::string why;
   TiledBlender::Options o;

@@ -88,7 +88,7 @@ TiledBlender::TiledBlender(const Options& options)
       temp_spill_dir_(TempSpillDir(options.spill_dir, this)),
       tiles_(StoreOptions<TileStore>(
                  options, temp_spill_dir_.empty() ? options.spill_dir : temp_spill_dir_,
-                 1.0 - options.keyframe_budget_fraction),
+                 options.keep_keyframes ? 1.0 - options.keyframe_budget_fraction : 1.0),
              TileCodec(options.tile)),
       keyframes_(StoreOptions<KeyframeStore>(
                      options, temp_spill_dir_.empty() ? options.spill_dir : temp_spill_dir_,
@@ -147,7 +147,7 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
 
 std::vector<TileKey> TiledBlender::Add(int64_t id, const cv::Mat& bgr, const cv::Mat& weight,
                                        cv::Point offset_px) {
-  if (keyframes_.Contains(id)) {
+  if (HasKeyframe(id)) {
     LOG(WARNING) << "TiledBlender: keyframe " << id << " already blended; use UpdateKeyframe";
     return {};
   }
@@ -158,13 +158,25 @@ std::vector<TileKey> TiledBlender::Add(int64_t id, const cv::Mat& bgr, const cv:
     return {};
   }
   auto keyframe = std::make_unique<CachedKeyframe>(CachedKeyframe{bgr, weight, offset_px});
+  if (options_.keep_keyframes && options_.quantize_keyframe_weights) {
+    keyframe->weight = QuantizeWeight(weight, &keyframe->weight_scale);  // blended as cached
+  }
   std::vector<TileKey> touched = Apply(*keyframe, +1.0);
-  keyframes_.Put(id, std::move(keyframe));
+  if (options_.keep_keyframes) {
+    keyframes_.Put(id, std::move(keyframe));
+  } else {
+    blended_ids_.insert(id);
+  }
   VLOG(1) << "TiledBlender: keyframe " << id << " blended into " << touched.size() << " tiles";
   return touched;
 }
 
 std::vector<TileKey> TiledBlender::Remove(int64_t id) {
+  if (!options_.keep_keyframes && blended_ids_.count(id)) {
+    LOG(WARNING) << "TiledBlender: keyframe " << id
+                 << " cannot be removed: keep_keyframes is off (no cached patch)";
+    return {};
+  }
   const CachedKeyframe* keyframe = keyframes_.Get(id);  // restored if spilled
   if (!keyframe) return {};
   std::vector<TileKey> touched = Apply(*keyframe, -1.0);

@@ -29,6 +29,7 @@
 #include <memory>
 #include <string>
 #include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include <Eigen/Core>
@@ -49,6 +50,14 @@ class TiledBlender {
     int memory_budget_mb = 1024;
     // Share of memory_budget_mb for the keyframe cache (kept only for re-blend), in (0, 1).
     double keyframe_budget_fraction = 0.25;
+    // Keep each keyframe's patch for exact removal (RemoveKeyframe / UpdateKeyframe). false:
+    // nothing is cached (no keyframe spill files), the tiles get the whole budget, and
+    // Remove/Update of a blended id log a WARNING and change nothing.
+    bool keep_keyframes = true;
+    // Round cached weights to 16 bits (QuantizeWeight, relative error <= 1/131070 of each
+    // patch's maximum) before blending, so that a spilled patch is a compact PNG pair and
+    // still removes bit-exactly. false: weights are used and spilled as float32.
+    bool quantize_keyframe_weights = false;
     // Folder of the spill files (the session's spill/); "" = a fresh temporary folder.
     std::string spill_dir;
     // Returns false and says why (starting with the field name) when a value is invalid.
@@ -91,7 +100,10 @@ class TiledBlender {
   std::vector<TileKey> Tiles() const;
   // Number of tiles / of cached keyframes.
   size_t num_tiles() const { return tiles_.size(); }
-  size_t num_keyframes() const { return keyframes_.size(); }
+  size_t num_keyframes() const { return keep_keyframes() ? keyframes_.size() : blended_ids_.size(); }
+  // True if keyframe `id` is blended (cached or not).
+  bool HasKeyframe(int64_t id) const { return keyframes_.Contains(id) || blended_ids_.count(id) > 0; }
+  bool keep_keyframes() const { return options_.keep_keyframes; }
   // Memory and spill counters of the tile accumulators / of the keyframe cache.
   const SpillStats& tile_stats() const { return tiles_.stats(); }
   const SpillStats& keyframe_stats() const { return keyframes_.stats(); }
@@ -121,6 +133,7 @@ class TiledBlender {
   mutable TileStore tiles_;
   mutable KeyframeStore keyframes_;
   std::vector<TileKey> dirty_;
+  std::unordered_set<int64_t> blended_ids_;  // without keep_keyframes: ids blended so far
   PyramidBuilder builder_;
 };
 

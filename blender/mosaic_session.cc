@@ -1,0 +1,357 @@
+#include "blender/mosaic_session.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "core/input_error.h"
+
+namespace orthofuse {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+// Share of the memory budget for the kept source images (with re-blend); the rest is the
+// blender's (tiles + keyframe patches). Source images are the size of a camera frame, the
+// patches at mosaic resolution; both only matter for re-blends, which restore them on demand.
+constexpr double kSourceBudgetFraction = 0.15;
+
+std::unique_ptr<MapProjection> ProjectionOrThrow(int epsg) {
+  try {
+    return MapProjectionFromEpsg(epsg);
+  } catch (const std::invalid_argument& e) {
+    throw InputError("map CRS", e.what());
+  }
+}
+
+}  // namespace
+
+std::string MosaicSessionSummary::BriefReport() const {
+  return std::to_string(keyframes_added) + " keyframes (" + std::to_string(keyframes_rejected) +
+         " rejected), " + std::to_string(updates_reblended) + " re-blends (" +
+         std::to_string(updates_skipped) + " below threshold), " + std::to_string(tile_writes) +
+         " tile writes";
+}
+
+bool MosaicSession::Options::Check(std::string* reason) const {
+  auto fail = [reason](const std::string& why) {
+    if (reason) *reason = why;
+    return false;
+  };
+  std::string why;
+  if (level < 0) return fail("level must be >= 0, got " + std::to_string(level));
+  if (!ortho.Check(&why)) return fail("ortho." + why);
+  if (!weight.Check(&why)) return fail("weight." + why);
+  if (!gain.Check(&why)) return fail("gain." + why);
+  if (num_bands < 1 || num_bands > 8) return fail("num_bands must be in [1, 8], got " + std::to_string(num_bands));
+  if (memory_budget_mb < 1) return fail("memory_budget_mb must be >= 1, got " + std::to_string(memory_budget_mb));
+  if (!(reblend_threshold_px >= 0 && std::isfinite(reblend_threshold_px))) {
+    return fail("reblend_threshold_px must be finite and >= 0");
+  }
+  if (flush_every_keyframes < 0) return fail("flush_every_keyframes must be >= 0");
+  return true;
+}
+
+MosaicSession::MosaicSession(const std::string& session_dir, const Camera& camera, const LocalEnu& enu,
+                             int epsg, const TileGrid& grid, const HeightGrid& ground, const Options& options)
+    : session_dir_(session_dir),
+      camera_(camera),
+      enu_(enu),
+      map_(ProjectionOrThrow(epsg)),
+      grid_(grid),
+      options_(options),
+      ground_(ground.Snapshot()) {
+  std::string why;
+  if (!options_.Check(&why)) throw InputError("mosaic session options", why);
+  if (options_.level > grid_.options().max_level) {
+    throw InputError("mosaic session options", "level " + std::to_string(options_.level) +
+                                                   " is beyond the tile grid's max_level");
+  }
+  pixels_ = MapPixelGrid{grid_.GsdM(options_.level)};
+  options_.weight.gsd_ref_m = pixels_.gsd_m;
+  ortho_ = std::make_unique<Orthorectifier>(camera_, enu_, *map_, pixels_, ground_, options_.ortho);
+
+  TiledBlender::Options blend;
+  blend.tile.num_bands = options_.num_bands;
+  blend.tile.tile_size_px = grid_.tile_px();
+  blend.spill_dir = session_dir_ + "/spill";
+  blend.keep_keyframes = options_.enable_reblend;
+  blend.quantize_keyframe_weights = options_.enable_reblend;  // compact spill files
+  blend.memory_budget_mb = options_.enable_reblend
+                               ? std::max(1, static_cast<int>(options_.memory_budget_mb * (1 - kSourceBudgetFraction)))
+                               : options_.memory_budget_mb;
+  if (!blend.Check(&why)) throw InputError("mosaic session options", why);
+  blender_ = std::make_unique<TiledBlender>(blend);
+  writer_ = std::make_unique<TileWriter>(session_dir_, map_->epsg(), grid_);
+  SourceImageStore::Options source_options;
+  source_options.budget_bytes =
+      static_cast<size_t>(options_.memory_budget_mb * kSourceBudgetFraction * 1024.0 * 1024.0);
+  source_options.spill_dir = blend.spill_dir;
+  sources_ = std::make_unique<SourceImageStore>(source_options, SourceImageCodec());
+  LOG(INFO) << "MosaicSession: " << session_dir_ << ", " << map_->Name() << ", level " << options_.level << " ("
+            << pixels_.gsd_m << " m/px), " << options_.num_bands << " bands, budget " << options_.memory_budget_mb
+            << " MiB, re-blend " << (options_.enable_reblend ? "on" : "off") << ", " << ground_.BriefReport();
+}
+
+MosaicSession::~MosaicSession() {
+  if (pending_.empty()) return;
+  try {
+    Flush();
+  } catch (const std::exception& e) {
+    LOG(ERROR) << "MosaicSession: " << pending_.size() << " tiles not written at the end: " << e.what();
+  }
+}
+
+OrthoPatch MosaicSession::Rectify(const cv::Mat& image, const Rigid3d& pose) const {
+  const double height = ortho_->HeightAboveGround(pose.translation);
+  const cv::Mat source_weight = KeyframeWeight(image.size(), camera_.K(), pose.rotation.toRotationMatrix(),
+                                               height, options_.weight);
+  return ortho_->Rectify(image, pose, &source_weight);
+}
+
+cv::Mat MosaicSession::MosaicUnder(const cv::Rect& rect) const {
+  const int tile_px = grid_.tile_px();
+  cv::Mat out(rect.size(), CV_8UC4, cv::Scalar::all(0));
+  for (int row = blender_->TileIndex(rect.y); row <= blender_->TileIndex(rect.y + rect.height - 1); ++row) {
+    for (int col = blender_->TileIndex(rect.x); col <= blender_->TileIndex(rect.x + rect.width - 1); ++col) {
+      if (!blender_->HasTile(col, row)) continue;
+      const cv::Rect tile(col * tile_px, row * tile_px, tile_px, tile_px);
+      const cv::Rect both = tile & rect;
+      if (both.empty()) continue;
+      const auto it = pending_.find(TileKey{col, row});
+      const cv::Mat bgra = it != pending_.end() ? it->second : blender_->CollapseTile(col, row);
+      bgra(both - tile.tl()).copyTo(out(both - rect.tl()));
+    }
+  }
+  return out;
+}
+
+void MosaicSession::CollapseIntoPending(const std::vector<TileKey>& keys) {
+  for (const TileKey& key : keys) pending_[key] = blender_->CollapseTile(key.col, key.row);
+}
+
+KeyframeReport MosaicSession::AddKeyframe(int64_t id, const cv::Mat& image, const Rigid3d& world_from_cam) {
+  KeyframeReport report;
+  if (image.empty() || image.type() != CV_8UC3) {
+    report.reason = "not an 8-bit BGR image";
+  } else if (image.cols != camera_.width() || image.rows != camera_.height()) {
+    report.reason = "image size differs from the camera's";
+  } else if (blender_->HasKeyframe(id)) {
+    report.status = KeyframeReport::Status::kUnknownId;
+    report.reason = "keyframe " + std::to_string(id) + " was already added (use UpdateKeyframe)";
+    LOG(WARNING) << "MosaicSession: " << report.reason;
+    return report;
+  }
+  const auto t0 = Clock::now();
+  if (report.reason.empty()) {
+    report.patch = Rectify(image, world_from_cam);
+    report.reason = report.patch.rejected;
+  }
+  const auto t1 = Clock::now();
+  report.rectify_ms = Ms(t0, t1);
+  if (!report.reason.empty()) {
+    ++summary_.keyframes_rejected;
+    ++summary_.rejected[report.reason.substr(0, report.reason.find(':'))];
+    VLOG(1) << "MosaicSession: keyframe " << id << " rejected: " << report.reason;
+    return report;
+  }
+  OrthoPatch& patch = report.patch;
+  // Exposure: match the keyframe to what is already blended where they overlap.
+  report.gain = EstimateGain(patch.bgr, patch.valid, MosaicUnder(cv::Rect(patch.offset_px, patch.bgr.size())),
+                             options_.gain);
+  ApplyGain(report.gain, &patch.bgr);
+  blender_->AddKeyframe(id, patch.bgr, patch.weight, patch.offset_px);
+  report.tiles = blender_->TakeDirtyTiles();
+  CollapseIntoPending(report.tiles);  // what a live viewer gets at once
+  report.blend_ms = Ms(t1, Clock::now());
+  report.status = KeyframeReport::Status::kBlended;
+  if (options_.enable_reblend) {
+    kept_[id] = KeptKeyframe{world_from_cam, world_from_cam, report.gain};
+    // A copy: frame sources may decode the next frame into the same buffer.
+    sources_->Put(id, std::make_unique<SourceImage>(SourceImage{image.clone()}));
+    sources_->ThrowIfSpillFailed();
+  }
+  ++summary_.keyframes_added;
+  VLOG(1) << "MosaicSession: keyframe " << id << " into " << report.tiles.size() << " tiles, "
+          << report.rectify_ms << " + " << report.blend_ms << " ms";
+  if (options_.flush_every_keyframes > 0 && ++added_since_flush_ >= options_.flush_every_keyframes) {
+    added_since_flush_ = 0;
+    Flush();
+    LOG(INFO) << "MosaicSession: " << summary_.BriefReport() << ", " << blender_->num_tiles() << " tiles";
+  }
+  return report;
+}
+
+double MosaicSession::MaxShiftPx(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
+  double worst = 0;
+  for (size_t i = 0; i < a.size() && i < b.size(); ++i) {
+    const bool fa = a[i].allFinite(), fb = b[i].allFinite();
+    if (fa != fb) return std::numeric_limits<double>::infinity();  // the clip changed
+    if (fa) worst = std::max(worst, (a[i] - b[i]).norm());
+  }
+  return worst;
+}
+
+KeyframeReport MosaicSession::Reblend(int64_t id, const Rigid3d& pose) {
+  KeyframeReport report;
+  KeptKeyframe& kept = kept_.at(id);
+  kept.latest_pose = pose;
+  const SourceImage* source = sources_->Get(id);  // restored if spilled
+  if (!source) throw std::logic_error("MosaicSession: kept keyframe without its source image");
+  const cv::Mat image = source->image;  // shares the pixels: survives a later spill
+  const auto t0 = Clock::now();
+  report.patch = Rectify(image, pose);
+  const auto t1 = Clock::now();
+  report.rectify_ms = Ms(t0, t1);
+  if (!report.patch.rejected.empty()) {
+    // The new pose gives no patch: the keyframe leaves the mosaic.
+    report.reason = report.patch.rejected;
+    report.tiles = blender_->RemoveKeyframe(id);
+    kept_.erase(id);
+    sources_->Erase(id);
+    LOG(WARNING) << "MosaicSession: keyframe " << id << " removed, its new pose is rejected: " << report.reason;
+  } else {
+    report.gain = kept.gain;
+    ApplyGain(report.gain, &report.patch.bgr);
+    report.tiles = blender_->UpdateKeyframe(id, report.patch.bgr, report.patch.weight, report.patch.offset_px);
+    kept.blended_pose = pose;
+    report.status = KeyframeReport::Status::kBlended;
+  }
+  blender_->TakeDirtyTiles();
+  CollapseIntoPending(report.tiles);
+  report.blend_ms = Ms(t1, Clock::now());
+  ++summary_.updates_reblended;
+  sources_->ThrowIfSpillFailed();
+  return report;
+}
+
+KeyframeReport MosaicSession::UpdateOne(int64_t id, const Rigid3d& pose) {
+  KeyframeReport report;
+  if (!options_.enable_reblend) {
+    report.status = KeyframeReport::Status::kUnchanged;
+    report.reason = "re-blend is disabled (MosaicSession::Options::enable_reblend)";
+    return report;
+  }
+  const auto it = kept_.find(id);
+  if (it == kept_.end()) {
+    report.status = KeyframeReport::Status::kUnknownId;
+    report.reason = "keyframe " + std::to_string(id) + " is not in the mosaic";
+    return report;
+  }
+  it->second.latest_pose = pose;
+  const double shift = MaxShiftPx(ortho_->FootprintSamples(it->second.blended_pose, kFootprintSamples),
+                                  ortho_->FootprintSamples(pose, kFootprintSamples));
+  if (shift < options_.reblend_threshold_px) {
+    report.status = KeyframeReport::Status::kUnchanged;
+    report.footprint_shift_px = shift;
+    ++summary_.updates_skipped;
+    VLOG(1) << "MosaicSession: keyframe " << id << " moved " << shift << " px: below the threshold";
+    return report;
+  }
+  report = Reblend(id, pose);
+  report.footprint_shift_px = shift;
+  VLOG(1) << "MosaicSession: keyframe " << id << " re-blended (moved " << shift << " px), "
+          << report.tiles.size() << " tiles";
+  return report;
+}
+
+KeyframeReport MosaicSession::UpdateKeyframe(int64_t id, const Rigid3d& world_from_cam) {
+  KeyframeReport report = UpdateOne(id, world_from_cam);
+  if (!report.tiles.empty()) Flush();
+  return report;
+}
+
+std::vector<KeyframeReport> MosaicSession::UpdateKeyframes(const std::vector<std::pair<int64_t, Rigid3d>>& poses) {
+  std::vector<KeyframeReport> reports;
+  bool dirty = false;
+  for (const auto& [id, pose] : poses) {
+    reports.push_back(UpdateOne(id, pose));
+    dirty = dirty || !reports.back().tiles.empty();
+  }
+  if (dirty) Flush();
+  return reports;
+}
+
+bool MosaicSession::RemoveKeyframe(int64_t id) {
+  if (!options_.enable_reblend || !kept_.count(id)) return false;
+  const std::vector<TileKey> tiles = blender_->RemoveKeyframe(id);
+  blender_->TakeDirtyTiles();
+  kept_.erase(id);
+  sources_->Erase(id);
+  CollapseIntoPending(tiles);
+  Flush();
+  return true;
+}
+
+int MosaicSession::SetGroundModel(const HeightGrid& ground) {
+  std::unique_ptr<Orthorectifier> old = std::move(ortho_);
+  ground_ = ground.Snapshot();
+  ortho_ = std::make_unique<Orthorectifier>(camera_, enu_, *map_, pixels_, ground_, options_.ortho);
+  if (!options_.enable_reblend) return 0;
+  std::vector<int64_t> ids;
+  for (const auto& entry : kept_) ids.push_back(entry.first);
+  std::sort(ids.begin(), ids.end());  // deterministic order
+  int reblended = 0;
+  for (const int64_t id : ids) {
+    const KeptKeyframe& kept = kept_.at(id);
+    const double shift = MaxShiftPx(old->FootprintSamples(kept.blended_pose, kFootprintSamples),
+                                    ortho_->FootprintSamples(kept.latest_pose, kFootprintSamples));
+    if (shift < options_.reblend_threshold_px) continue;
+    Reblend(id, kept.latest_pose);
+    ++reblended;
+  }
+  LOG(INFO) << "MosaicSession: new ground model (" << ground_.BriefReport() << "): " << reblended << " of "
+            << ids.size() << " keyframes re-blended";
+  Flush();
+  return reblended;
+}
+
+int64_t MosaicSession::Flush() {
+  std::vector<TileEvent> events;
+  events.reserve(pending_.size());
+  for (const auto& [key, bgra] : pending_) {
+    TileEvent e;
+    e.tile = GridTile(key);
+    writer_->WriteTile(e.tile, bgra);  // throws InputError naming the file: pending_ kept
+    e.version = ++tile_versions_[e.tile];
+    e.kind = e.version == 1 ? TileEvent::Kind::kWritten : TileEvent::Kind::kUpdated;
+    e.path = writer_->TilePath(e.tile);
+    e.bgra = bgra;
+    events.push_back(std::move(e));
+  }
+  pending_.clear();
+  writer_->UpdateVrt();
+  summary_.tile_writes += static_cast<int64_t>(events.size());
+  // After the VRT, so that a listener sees tile and mosaic.vrt consistent.
+  for (const TileEvent& e : events) {
+    for (const auto& [handle, listener] : listeners_) listener(e);
+  }
+  VLOG(1) << "MosaicSession: wrote " << events.size() << " tiles";
+  return static_cast<int64_t>(events.size());
+}
+
+int MosaicSession::AddTileListener(std::function<void(const TileEvent&)> listener) {
+  listeners_[next_listener_] = std::move(listener);
+  return next_listener_++;
+}
+
+void MosaicSession::RemoveTileListener(int handle) { listeners_.erase(handle); }
+
+const Rigid3d* MosaicSession::KeyframePose(int64_t id) const {
+  const auto it = kept_.find(id);
+  return it == kept_.end() ? nullptr : &it->second.latest_pose;
+}
+
+std::string MosaicSession::MemoryReport() const {
+  return blender_->MemoryReport() + "; source images: " + sources_->stats().BriefReport();
+}
+
+}  // namespace orthofuse
