@@ -2,14 +2,17 @@
 #include "app/eval_command.h"
 
 #include <glog/logging.h>
+#include <yaml-cpp/yaml.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <algorithm>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <sstream>
 
@@ -360,6 +363,180 @@ int RunEval(const EvalArgs& args) {
   if (mosaic) PlotShiftField(*mosaic, mosaic_options, in.out_dir / "eval_shift_field.png");
   if (trajectory) PlotTrajectory(*trajectory, in.out_dir);
   PrintSummary(in, mosaic, trajectory, sync);
+  return 0;
+}
+
+const std::vector<SuiteMetric> kSuiteMetrics = {
+    {"mosaic", "coverage_fraction", "coverage", false, false, 0},
+    {"mosaic", "abs_shift_m", "shift m", true, false, 0},
+    {"mosaic", "local_rmse_m", "local m", true, false, 0},
+    {"mosaic", "psnr_db", "PSNR dB", false, false, 0},
+    {"mosaic", "ssim_index", "SSIM", false, false, 0},
+    {"mosaic", "seam_score_ratio", "seam", true, true, 1.0},
+    {"trajectory", "abs_position_rmse_m", "abs m", true, false, 0},
+    {"trajectory", "ate_rmse_m", "ATE m", true, false, 0},
+    {"sync", "t_vg_error_s", "t_vg err s", true, true, 0},
+};
+
+namespace {
+
+// "flat forward", "hilly reversed", ... from the run's truth scenario; "" if unreadable.
+std::string RunGroup(const fs::path& truth_dir) {
+  try {
+    const YAML::Node s = YAML::LoadFile((truth_dir / "scenario.yaml").string());
+    const std::string relief = s["world"] && s["world"]["relief"] ? s["world"]["relief"].as<std::string>() : "none";
+    const bool reverse = s["flight"] && s["flight"]["reverse"] ? s["flight"]["reverse"].as<bool>() : false;
+    return std::string(relief == "none" ? "flat" : "hilly") + (reverse ? " reversed" : " forward");
+  } catch (const std::exception&) {
+    return "";
+  }
+}
+
+// Every eval.json under the inputs (folders recursively, in name order), with run names.
+std::vector<std::pair<fs::path, std::string>> FindEvalFiles(const std::vector<std::string>& inputs) {
+  std::vector<std::pair<fs::path, std::string>> found;
+  std::error_code ec;
+  for (const std::string& input : inputs) {
+    const fs::path root(input);
+    auto name_of = [&](const fs::path& json) {
+      fs::path dir = json.parent_path();
+      if (dir.filename() == "result" && dir.has_parent_path()) dir = dir.parent_path();
+      // Under a folder: the path below it; a file given directly: its run folder's name.
+      std::string name = fs::is_directory(root, ec) ? fs::relative(dir, root, ec).string() : dir.filename().string();
+      if (name.empty() || name == "." || name.rfind("..", 0) == 0) name = dir.filename().string();
+      return name.empty() ? json.string() : name;
+    };
+    if (IsFile(root)) {
+      found.emplace_back(root, name_of(root));
+      continue;
+    }
+    if (!fs::is_directory(root, ec)) throw InputError(input, "neither an eval.json nor a folder");
+    std::vector<fs::path> here;
+    for (auto it = fs::recursive_directory_iterator(root, ec); it != fs::recursive_directory_iterator(); ++it) {
+      if (it->is_regular_file(ec) && it->path().filename() == "eval.json") here.push_back(it->path());
+    }
+    std::sort(here.begin(), here.end());
+    for (const fs::path& p : here) found.emplace_back(p, name_of(p));
+  }
+  return found;
+}
+
+std::string FormatMetric(const SuiteMetric& m, double v) {
+  if (!std::isfinite(v)) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), std::string(m.key) == "psnr_db" ? "%.2f" : "%.3f", v);
+  return buf;
+}
+
+void PlotSuiteMetric(const SuiteMetric& m, const std::vector<SuiteRun>& runs, const fs::path& path) {
+  static const cv::Scalar kColours[] = {{200, 80, 0}, {0, 140, 0}, {0, 0, 210}, {160, 0, 160}, {0, 150, 200}};
+  std::map<std::string, std::vector<double>> groups;
+  std::vector<double> all;
+  const size_t k = static_cast<size_t>(&m - kSuiteMetrics.data());
+  for (const SuiteRun& r : runs) {
+    double v = r.values[k];
+    if (m.plot_abs) v = std::abs(v - m.plot_offset);
+    all.push_back(v);
+    if (!r.group.empty()) groups[r.group].push_back(v);
+  }
+  std::vector<PlotSeries> series{BetterThanSeries(all, m.lower_is_better, "all runs", cv::Scalar(60, 60, 60))};
+  size_t colour = 0;
+  if (groups.size() > 1) {
+    for (const auto& [group, values] : groups)
+      series.push_back(BetterThanSeries(values, m.lower_is_better, group, kColours[colour++ % 5]));
+  }
+  // Each staircase runs on at its final count to the far end of the common x range.
+  double far_end = m.lower_is_better ? -INFINITY : INFINITY;
+  for (double v : all)
+    if (std::isfinite(v)) far_end = m.lower_is_better ? std::max(far_end, v) : std::min(far_end, v);
+  for (PlotSeries& line : series) {
+    if (line.x.empty() || !std::isfinite(far_end)) continue;
+    line.x.push_back(far_end);
+    line.y.push_back(line.y.back());
+  }
+  PlotOptions o;
+  const std::string quantity = m.plot_abs ? (m.plot_offset != 0 ? "|" + std::string(m.heading) + " - 1|"
+                                                                : "|" + std::string(m.heading) + "|")
+                                          : std::string(m.heading);
+  o.title = std::string("runs better than x: ") + m.section + "." + m.key +
+            (m.lower_is_better ? " (value <= x)" : " (value >= x)");
+  o.x_label = "x = " + quantity;
+  o.y_label = "runs";
+  cv::imwrite(path.string(), PlotLines(series, o));
+}
+
+}  // namespace
+
+SuiteRun ReadSuiteRun(const std::string& eval_json_path, const std::string& name) {
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(eval_json_path);  // JSON is YAML: yaml-cpp reads eval.json as is
+  } catch (const YAML::Exception& e) {
+    throw InputError(InputLocation{eval_json_path, e.mark.line + 1}, "cannot parse: " + e.msg);
+  }
+  if (!root.IsMap()) throw InputError(eval_json_path, "not a JSON object");
+  SuiteRun run;
+  run.name = name;
+  for (const SuiteMetric& m : kSuiteMetrics) {
+    double v = NAN;
+    const YAML::Node section = root[m.section];
+    const YAML::Node value = section && section.IsMap() ? section[m.key] : YAML::Node();
+    if (value && !value.IsNull()) {  // null: a non-finite value
+      try {
+        if (!value.IsScalar()) throw YAML::Exception(value.Mark(), "not a scalar");
+        v = value.as<double>();
+      } catch (const YAML::Exception&) {
+        throw InputError(InputLocation{eval_json_path, value.Mark().line + 1},
+                         std::string(m.section) + "." + m.key + ": not a number");
+      }
+    }
+    run.values.push_back(v);
+  }
+  if (root["truth_dir"] && root["truth_dir"].IsScalar()) run.group = RunGroup(root["truth_dir"].as<std::string>());
+  return run;
+}
+
+int RunEvalSuite(const EvalSuiteArgs& args) {
+  if (args.inputs.empty()) throw InputError("eval-suite", "name at least one folder or eval.json");
+  const auto files = FindEvalFiles(args.inputs);
+  if (files.empty()) throw InputError(args.inputs.front(), "no eval.json found");
+  std::vector<SuiteRun> runs;
+  for (const auto& [path, name] : files) runs.push_back(ReadSuiteRun(path.string(), name));
+  std::error_code ec;
+  const fs::path out = !args.out_dir.empty() ? fs::path(args.out_dir)
+                       : fs::is_directory(args.inputs.front(), ec) ? fs::path(args.inputs.front())
+                                                                    : fs::path(args.inputs.front()).parent_path();
+  fs::create_directories(out, ec);
+
+  std::ostringstream md, csv;
+  md << "| scenario | group |";
+  csv << "scenario,group";
+  for (const SuiteMetric& m : kSuiteMetrics) md << " " << m.heading << " |", csv << "," << m.section << "." << m.key;
+  md << "\n|---|---|";
+  for (size_t i = 0; i < kSuiteMetrics.size(); ++i) md << "---|";
+  md << "\n";
+  csv << "\n";
+  for (const SuiteRun& r : runs) {
+    md << "| " << r.name << " | " << (r.group.empty() ? "-" : r.group) << " |";
+    csv << r.name << "," << r.group;
+    for (size_t k = 0; k < kSuiteMetrics.size(); ++k) {
+      md << " " << FormatMetric(kSuiteMetrics[k], r.values[k]) << " |";
+      csv << ",";
+      if (std::isfinite(r.values[k])) csv << std::setprecision(10) << r.values[k];
+    }
+    md << "\n", csv << "\n";
+  }
+  std::ofstream(out / "suite.md") << md.str();
+  std::ofstream(out / "suite.csv") << csv.str();
+  int plots = 0;
+  for (const SuiteMetric& m : kSuiteMetrics) {
+    const size_t k = static_cast<size_t>(&m - kSuiteMetrics.data());
+    if (std::none_of(runs.begin(), runs.end(), [&](const SuiteRun& r) { return std::isfinite(r.values[k]); })) continue;
+    PlotSuiteMetric(m, runs, out / ("suite_better_than_" + std::string(m.key) + ".png"));
+    ++plots;
+  }
+  std::cout << md.str() << "\neval-suite: " << runs.size() << " runs; wrote " << (out / "suite.md").string()
+            << ", suite.csv and " << plots << " suite_better_than_*.png plots\n";
   return 0;
 }
 

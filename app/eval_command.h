@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace orthofuse {
 
@@ -23,5 +24,40 @@ struct EvalArgs {
 // georeference, a scenario.yaml without the world origin. Single-threaded caller; uses
 // OpenCV's and GDAL's worker threads inside.
 int RunEval(const EvalArgs& args);
+
+// `orthofuse eval-suite DIR_OR_EVAL_JSON... [--out DIR]`: the summary of many runs. Reads
+// every eval.json (given, or found under the given folders), writes suite.md (a Markdown
+// table: one row per run, the columns of kSuiteMetrics), suite.csv, and one cumulative plot
+// per metric, suite_better_than_<key>.png ("how many runs were better than x"), one line per
+// group of runs (flat / hilly ground x forward / reversed playback, from each run's
+// truth/scenario.yaml) plus "all". Prints the table. Throws InputError when no eval.json is
+// found or one cannot be parsed.
+struct EvalSuiteArgs {
+  std::vector<std::string> inputs;  // folders (searched recursively) or eval.json files
+  std::string out_dir;              // "" = the first input folder
+};
+int RunEvalSuite(const EvalSuiteArgs& args);
+
+// One suite metric: its eval.json location, table heading and direction.
+struct SuiteMetric {
+  const char* section;   // "mosaic", "trajectory", "sync"
+  const char* key;       // e.g. "abs_shift_m"
+  const char* heading;   // table column, e.g. "shift m"
+  bool lower_is_better;  // errors; false for PSNR, SSIM, coverage
+  bool plot_abs;         // the cumulative plot uses |value| (t_vg error)
+  double plot_offset;    // ... of |value − offset| (the seam ratio's ideal is 1)
+};
+extern const std::vector<SuiteMetric> kSuiteMetrics;
+
+// One run of a suite: its name (the folder of its eval.json, without a trailing "result"),
+// group ("flat forward", "hilly reversed", ...; "" when its truth is unknown) and the value of
+// each kSuiteMetrics entry (NaN when absent or null).
+struct SuiteRun {
+  std::string name;
+  std::string group;
+  std::vector<double> values;
+};
+// Reads one eval.json; `name` as above. Throws InputError naming the file when unparsable.
+SuiteRun ReadSuiteRun(const std::string& eval_json_path, const std::string& name);
 
 }  // namespace orthofuse

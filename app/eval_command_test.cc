@@ -12,6 +12,7 @@
 #include <sstream>
 #include <string>
 
+#include "app/plot.h"
 #include "blender/geotiff_io.h"
 #include "core/input_error.h"
 #include "gps_sync/geodesy.h"
@@ -178,6 +179,64 @@ namespace {
 // Smoke test on a real `orthofuse simulate` output (not run by default): the truth scored
 // against itself. ORTHOFUSE_EVAL_FLIGHT=/path/to/flight ./app_eval_command
 //   --gtest_also_run_disabled_tests --gtest_filter=*Simulated*
+// "How many runs were better than x": a staircase that steps by the number of runs at each value.
+TEST(Plot, BetterThanSeriesCountsRunsBetterThanX) {
+  const PlotSeries errors = BetterThanSeries({0.3, 0.1, NAN, 0.2, 0.2}, true, "shift", cv::Scalar());
+  EXPECT_EQ(errors.x, (std::vector<double>{0.1, 0.1, 0.2, 0.2, 0.3, 0.3}));
+  EXPECT_EQ(errors.y, (std::vector<double>{0, 1, 1, 3, 3, 4}));  // 4 finite runs; two at 0.2
+  const PlotSeries psnr = BetterThanSeries({28, 30, 25}, false, "psnr", cv::Scalar());
+  EXPECT_EQ(psnr.x, (std::vector<double>{30, 30, 28, 28, 25, 25}));
+  EXPECT_EQ(psnr.y, (std::vector<double>{0, 1, 1, 2, 2, 3}));  // runs with PSNR >= x
+  EXPECT_TRUE(BetterThanSeries({NAN}, true, "none", cv::Scalar()).x.empty());
+}
+
+// The suite summary from eval.json files: one row per run, its group from the run's truth
+// scenario, the plots for the metrics that have values, and no plot for those that have none.
+TEST(EvalSuite, TableGroupsAndCumulativePlotsFromEvalJsonFiles) {
+  const std::string dir = testing::MakeTempDir("eval_suite");
+  struct Run { const char* name; const char* scenario; double shift, psnr, tvg; };
+  for (const Run& r : {Run{"flat1", "world: {relief: none}\nflight: {reverse: false}\n", 0.5, 30.0, 0.2},
+                       Run{"hills1", "world: {relief: hills}\nflight: {reverse: false}\n", 1.5, 25.0, -0.4},
+                       Run{"hills_rev", "world: {relief: hills}\nflight: {reverse: true}\n", 2.5, 20.0, NAN}}) {
+    const std::string run_dir = dir + "/" + r.name;
+    fs::create_directories(run_dir + "/flight/truth");
+    fs::create_directories(run_dir + "/result");
+    testing::WriteFile(run_dir + "/flight/truth/scenario.yaml", r.scenario);
+    std::ostringstream json;
+    json << "{\n  \"truth_dir\": \"" << run_dir << "/flight/truth\",\n  \"mosaic\": {\n    \"abs_shift_m\": " << r.shift
+         << ",\n    \"psnr_db\": " << r.psnr << ",\n    \"ssim_index\": null\n  }";
+    if (std::isfinite(r.tvg)) json << ",\n  \"sync\": {\"t_vg_error_s\": " << r.tvg << "}";
+    json << "\n}\n";
+    testing::WriteFile(run_dir + "/result/eval.json", json.str());
+  }
+  EvalSuiteArgs args;
+  args.inputs = {dir};
+  ASSERT_EQ(RunEvalSuite(args), 0);
+  std::ifstream md(dir + "/suite.md");
+  std::stringstream text;
+  text << md.rdbuf();
+  const std::string table = text.str();
+  EXPECT_NE(table.find("| flat1 | flat forward | - | 0.500 | - | 30.00 | - |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| hills_rev | hilly reversed | - | 2.500 |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| -0.400 |"), std::string::npos) << table;
+  for (const char* key : {"abs_shift_m", "psnr_db", "t_vg_error_s"})
+    EXPECT_TRUE(fs::exists(dir + "/suite_better_than_" + std::string(key) + ".png")) << key;
+  EXPECT_FALSE(fs::exists(dir + "/suite_better_than_ssim_index.png"));  // only nulls
+  EXPECT_FALSE(fs::exists(dir + "/suite_better_than_ate_rmse_m.png"));  // absent
+  const cv::Mat plot = cv::imread(dir + "/suite_better_than_abs_shift_m.png");
+  EXPECT_EQ(plot.cols, 900);
+  const SuiteRun run = ReadSuiteRun(dir + "/hills1/result/eval.json", "hills1");
+  EXPECT_EQ(run.group, "hilly forward");
+  EXPECT_DOUBLE_EQ(run.values[1], 1.5);  // kSuiteMetrics[1] is mosaic.abs_shift_m
+  testing::WriteFile(dir + "/bad.json", "{\"mosaic\": {\"psnr_db\": [1, 2]}}\n");
+  EXPECT_THROW(ReadSuiteRun(dir + "/bad.json", "bad"), InputError);
+  testing::WriteFile(dir + "/broken.json", "{\"mosaic\": \n");
+  EXPECT_THROW(ReadSuiteRun(dir + "/broken.json", "broken"), InputError);
+  EvalSuiteArgs empty;
+  empty.inputs = {testing::MakeTempDir("eval_suite_empty")};
+  EXPECT_THROW(RunEvalSuite(empty), InputError);
+}
+
 TEST(EvalCommandSimulated, DISABLED_TruthAgainstItself) {
   const char* flight = std::getenv("ORTHOFUSE_EVAL_FLIGHT");
   if (flight == nullptr) GTEST_SKIP() << "ORTHOFUSE_EVAL_FLIGHT not set";

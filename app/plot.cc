@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 
 namespace orthofuse {
@@ -159,6 +160,28 @@ PlotSeries CdfSeries(std::vector<double> values, const std::string& label, const
   for (size_t i = 0; i < values.size(); ++i) {
     s.x.push_back(values[i]);
     s.y.push_back((i + 1) / n);
+  }
+  return s;
+}
+
+PlotSeries BetterThanSeries(std::vector<double> values, bool lower_is_better, const std::string& label,
+                            const cv::Scalar& colour) {
+  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }),
+               values.end());
+  if (lower_is_better) {
+    std::sort(values.begin(), values.end());
+  } else {
+    std::sort(values.begin(), values.end(), std::greater<double>());
+  }
+  PlotSeries s{label, {}, {}, colour};
+  for (size_t i = 0; i < values.size();) {
+    size_t j = i;
+    while (j < values.size() && values[j] == values[i]) ++j;  // ties step together
+    s.x.push_back(values[i]);
+    s.y.push_back(static_cast<double>(i));
+    s.x.push_back(values[i]);
+    s.y.push_back(static_cast<double>(j));
+    i = j;
   }
   return s;
 }

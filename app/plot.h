@@ -41,6 +41,15 @@ cv::Mat PlotLines(const std::vector<PlotSeries>& series, const PlotOptions& opti
 // The empirical CDF of `values` as a series: x = sorted value, y = fraction <= x in (0, 1].
 PlotSeries CdfSeries(std::vector<double> values, const std::string& label, const cv::Scalar& colour);
 
+// "How many runs were better than x" (the cumulative error plot of Engel's TUM monoVO
+// protocol) as a staircase series: y(x) = number of finite values <= x when
+// `lower_is_better` (errors), >= x otherwise (PSNR, SSIM, coverage). Its points: for each
+// distinct value v (ascending for errors, descending otherwise) (v, count before v) then
+// (v, count including v), so the line steps exactly at each value. Non-finite values are
+// left out.
+PlotSeries BetterThanSeries(std::vector<double> values, bool lower_is_better, const std::string& label,
+                            const cv::Scalar& colour);
+
 // An arrow on an image: from `from_px` along `vector_px` (both image pixels, before gain).
 struct PlotArrow {
   cv::Point2d from_px;

@@ -129,7 +129,11 @@ TimestampNs SimulatedFlight::end_ns() const {
 }
 
 Rigid3d SimulatedFlight::PoseAt(TimestampNs t_v_ns) const {
-  const double tau = std::clamp(NsToSeconds(t_v_ns - start_ns_), 0.0, NsToSeconds(end_ns() - start_ns_));
+  const double span = NsToSeconds(end_ns() - start_ns_);
+  double tau = std::clamp(NsToSeconds(t_v_ns - start_ns_), 0.0, span);
+  // Reversed playback: the clock runs forward, the flight backwards (jitter included), so
+  // time t shows the forward flight at span − t.
+  if (options_.reverse) tau = span - tau;
   double heading_deg = 0;
   const Eigen::Vector2d xy = track_.PositionAt(options_.speed_mps * tau, &heading_deg);
   const double alt = options_.altitude_m +

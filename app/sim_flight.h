@@ -37,7 +37,7 @@ class GroundTrack {
 };
 
 // One frame of the simulated flight: its time on the video clock and the true camera pose in
-// the world ENU frame (z = height above the flat ground).
+// the world ENU frame (z = height above the ENU origin: the ground there).
 struct TruthPose {
   int64_t index = 0;
   TimestampNs t_v_ns = 0;
@@ -47,7 +47,11 @@ struct TruthPose {
 // The whole flight as the scenario describes it: the ground track (lawnmower or waypoints,
 // centred on the world origin for lawnmower), altitude changes, a nadir camera (tilted by
 // camera_pitch_deg) whose image top points along track, plus smooth attitude jitter.
-// Deterministic from scenario.seed.
+// Deterministic from scenario.seed. With flight.reverse the clock still runs forward but the
+// motion runs backwards: PoseAt(start + t) = forward PoseAt(end − t), so frame k is forward
+// frame N−1−k (and the GPS, which samples PoseAt, follows the reversed flight). Altitudes
+// (z) are above the ENU origin, i.e. above the terrain at the world origin (the take-off
+// point), as a drone flies a mission: over relief the height above the ground varies.
 class SimulatedFlight {
  public:
   explicit SimulatedFlight(const SimScenario& scenario);

@@ -21,6 +21,11 @@ void VisitFields(SimWorldOptions& o, V&& v) {
   v("gsd_m", o.gsd_m);
   v("margin_m", o.margin_m);
   v("seed", o.seed);
+  v("relief", o.relief);
+  v("relief_amplitude_m", o.relief_amplitude_m);
+  v("relief_wavelength_m", o.relief_wavelength_m);
+  v("relief_spacing_m", o.relief_spacing_m);
+  v("dem", o.dem);
 }
 
 template <typename V>
@@ -40,6 +45,7 @@ void VisitFields(SimFlightOptions& o, V&& v) {
   v("jitter_deg", o.jitter_deg);
   v("camera_pitch_deg", o.camera_pitch_deg);
   v("video_start_s", o.video_start_s);
+  v("reverse", o.reverse);
 }
 
 template <typename V>
@@ -110,6 +116,15 @@ bool SimWorldOptions::Check(std::string* r) const {
   if (!In(origin_alt_m, -500, 9000)) return Bad(r, "origin_alt_m", "must be in [-500, 9000] m");
   if (!(gsd_m > 0 && gsd_m <= 10)) return Bad(r, "gsd_m", "must be in (0, 10] m");
   if (!In(margin_m, 0, 10000)) return Bad(r, "margin_m", "must be in [0, 10000] m");
+  if (relief != "none" && relief != "hills" && relief != "dem")
+    return Bad(r, "relief", "must be 'none', 'hills' or 'dem', is '" + relief + "'");
+  if (!In(relief_amplitude_m, 0, 1000)) return Bad(r, "relief_amplitude_m", "must be in [0, 1000] m");
+  if (!In(relief_wavelength_m, 20, 100000))
+    return Bad(r, "relief_wavelength_m", "must be in [20, 100000] m");
+  if (!In(relief_spacing_m, 0.25, 100)) return Bad(r, "relief_spacing_m", "must be in [0.25, 100] m");
+  if (relief == "hills" && relief_spacing_m > relief_wavelength_m / 8)
+    return Bad(r, "relief_spacing_m", "must be at most relief_wavelength_m / 8 for hills");
+  if (relief == "dem" && dem.empty()) return Bad(r, "dem", "relief 'dem' needs a DEM file (world.dem)");
   return true;
 }
 

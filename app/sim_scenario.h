@@ -21,7 +21,15 @@ struct SimWorldOptions {
   std::string texture;               // image file ("" = procedural); georeferenced by gsd_m
   double gsd_m = 0.1;                // metres per texture pixel, (0, 10]
   double margin_m = 80.0;            // procedural texture extends this far past the flight
-  int64_t seed = 1;                  // procedural texture seed
+  int64_t seed = 1;                  // procedural texture seed (and of the procedural hills)
+  // Relief: "none" (flat at origin_alt_m), "hills" (procedural, from `seed`) or "dem" (the
+  // DEM GeoTIFF `dem`, any CRS GDAL reads, heights taken as metres above the ellipsoid; it
+  // must cover the whole texture; origin_alt_m then becomes its height at the origin).
+  std::string relief = "none";
+  double relief_amplitude_m = 15.0;    // hills: heights in ±amplitude before the origin shift [0, 1000]
+  double relief_wavelength_m = 250.0;  // hills: distance between hill tops, metres [20, 100000]
+  double relief_spacing_m = 1.0;       // height grid node spacing, metres [0.25, 100]
+  std::string dem;                     // relief "dem": the DEM raster file
   bool Check(std::string* reason) const;
 };
 
@@ -42,6 +50,9 @@ struct SimFlightOptions {
   double jitter_deg = 1.0;            // smooth attitude jitter, 1-sigma degrees [0, 20]
   double camera_pitch_deg = 0.0;      // camera tilt from nadir, forward positive [0, 60]
   double video_start_s = 1780000000;  // video clock of the first frame (Unix s, UTC)
+  // Reversed playback (TUM monoVO protocol): the same flight with its frames in reverse order
+  // on a forward-running clock; frame k shows the pose of forward frame N-1-k.
+  bool reverse = false;
   bool Check(std::string* reason) const;
 };
 

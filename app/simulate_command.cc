@@ -14,6 +14,7 @@
 #include "app/sim_flight.h"
 #include "app/sim_gps.h"
 #include "app/sim_imaging.h"
+#include "app/sim_relief.h"
 #include "app/sim_truth.h"
 #include "blender/geotiff_io.h"
 #include "core/camera_io.h"
@@ -67,8 +68,8 @@ ConfigNode ScenarioConfig(const SimulateArgs& args) {
 }
 
 // Distance from the nadir point to the farthest image corner on the ground, metres, with
-// some room for the attitude jitter.
-double FootprintRadius(const Camera& camera, const SimScenario& s) {
+// some room for the attitude jitter; `depth_m`: how far the ground may lie below the origin's.
+double FootprintRadius(const Camera& camera, const SimScenario& s, double depth_m) {
   double max_slope = 0;
   for (const Eigen::Vector2d& px : {Eigen::Vector2d(0, 0), Eigen::Vector2d(camera.width(), 0),
                                     Eigen::Vector2d(0, camera.height()),
@@ -77,7 +78,7 @@ double FootprintRadius(const Camera& camera, const SimScenario& s) {
     max_slope = std::max(max_slope, std::hypot(ray.x(), ray.y()) / std::max(ray.z(), 1e-3));
   }
   const double angle = std::atan(max_slope) + (s.flight.camera_pitch_deg + 3 * s.flight.jitter_deg) * M_PI / 180;
-  return (s.flight.altitude_m + s.flight.altitude_amplitude_m) * std::tan(std::min(angle, 1.4));
+  return (s.flight.altitude_m + s.flight.altitude_amplitude_m + depth_m) * std::tan(std::min(angle, 1.4));
 }
 
 GroundTexture MakeWorld(const SimScenario& s, const Eigen::Vector2d& half_extent_m) {
@@ -100,6 +101,26 @@ GroundTexture MakeWorld(const SimScenario& s, const Eigen::Vector2d& half_extent
             << 2 * half_extent_m.x() << " x " << 2 * half_extent_m.y() << " m at " << o.gsd_m << " m/px)\n";
   texture.image = MakeProceduralGround(o);
   return texture;
+}
+
+// The drone must stay above the ground everywhere it flies (5 m at least; over relief its
+// altitude is above the origin's ground, so a hill can be in the way).
+void CheckClearance(const SimulatedFlight& flight, const HeightField& relief) {
+  if (relief.empty()) return;
+  double lowest = 1e18;
+  TimestampNs at = flight.start_ns();
+  const int steps = 2000;
+  for (int i = 0; i <= steps; ++i) {
+    const TimestampNs t = flight.start_ns() + (flight.end_ns() - flight.start_ns()) * i / steps;
+    const Eigen::Vector3d p = flight.PoseAt(t).translation;
+    const double clearance = p.z() - relief.HeightAt(p.x(), p.y());
+    if (clearance < lowest) lowest = clearance, at = t;
+  }
+  if (lowest < 5.0) {
+    throw InputError("flight.altitude_m", "the drone would fly " + std::to_string(lowest) +
+                                              " m above the relief at t = " + FormatSeconds(at) +
+                                              " s; raise the altitude or lower world.relief_amplitude_m");
+  }
 }
 
 void CheckOutputFolder(const SimulateArgs& args) {
@@ -189,15 +210,28 @@ int RunSimulate(const SimulateArgs& args) {
   const std::vector<TruthPose> frames = flight.Frames();
   Eigen::Vector2d lo, hi;
   flight.Bounds(&lo, &hi);
-  const double footprint = FootprintRadius(camera, s);
+  const Eigen::Vector2d flat_seen = Eigen::Vector2d::Constant(FootprintRadius(camera, s, 0));
+  const double footprint = FootprintRadius(camera, s, ReliefDepthBelowOrigin(s.world, lo - flat_seen, hi + flat_seen));
   Eigen::Vector2d half = lo.cwiseAbs().cwiseMax(hi.cwiseAbs()).array() + footprint + s.world.margin_m;
   if (s.world.heading_deg != 0) half.setConstant(half.norm());  // a rotated texture must still cover it
+  // The relief covers everything the flight can see (the procedural texture's extent),
+  // and is checked against the flight before the texture is made.
+  const Eigen::Vector2d relief_half = half.array() + 2 * s.world.relief_spacing_m;
+  const HeightField relief = MakeSimRelief(&s.world, -relief_half, relief_half);
+  CheckClearance(flight, relief);
   const GroundTexture texture = MakeWorld(s, half);
-  const GroundRenderer renderer(texture, camera);
+  const GroundRenderer renderer(texture, camera, relief);
   const FrameImager imager(flight, renderer, s);
   std::cout << "simulate: " << frames.size() << " frames at " << s.flight.fps << " fps, "
             << camera.width() << "x" << camera.height() << " (" << camera.name() << "), "
-            << s.flight.altitude_m << " m above ground\n";
+            << s.flight.altitude_m << " m above the ground at the origin"
+            << (s.flight.reverse ? ", reversed playback" : "") << "\n";
+  if (!relief.empty()) {
+    std::cout << "simulate: relief " << s.world.relief << ": heights " << relief.min_height_m() << " .. "
+              << relief.max_height_m() << " m about the origin's ground (" << relief.heights().cols << "x"
+              << relief.heights().rows << " nodes every " << relief.spacing_m() << " m, max slope "
+              << relief.max_slope() << ")\n";
+  }
   WriteFrames(imager, frames, s, out);
   WriteCameraYaml(camera, out + "/camera.yaml");
 
@@ -214,6 +248,8 @@ int RunSimulate(const SimulateArgs& args) {
   const Eigen::Vector2d seen(footprint, footprint);
   const cv::Mat ortho = MakeTruthOrtho(texture, enu, utm, lo - seen, hi + seen, s.world.gsd_m, &grid);
   WriteGeoTiff(out + "/truth/ortho.tif", ortho, grid);
+  const RasterGrid dem_grid = WriteTruthDem(out + "/truth/dem.tif", relief, enu, utm, grid,
+                                            relief.empty() ? 1.0 : relief.spacing_m());
 
   const double t_vg_folder = video ? s.gps.t_vg_s + s.flight.video_start_s : s.gps.t_vg_s;
   char t_vg_text[64];
@@ -228,7 +264,8 @@ int RunSimulate(const SimulateArgs& args) {
                    out + "/truth/scenario.yaml");
   std::cout << "simulate: " << gps.fixes.size() << " GPS fixes (" << gps.dropped << " in dropouts, "
             << gps.outliers << " outliers), truth ortho " << grid.width_px << "x" << grid.height_px
-            << " px in EPSG:" << utm.epsg() << "\n"
+            << " px in EPSG:" << utm.epsg() << ", truth DEM " << dem_grid.width_px << "x" << dem_grid.height_px
+            << " px of " << dem_grid.gsd_m << " m\n"
             << "simulate: wrote " << out << " in " << Since(t0) << " s\n";
   return 0;
 }

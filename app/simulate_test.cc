@@ -6,12 +6,14 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 
 #include <opencv2/imgproc.hpp>
 
 #include "app/commands.h"
 #include "app/sim_flight.h"
 #include "app/sim_gps.h"
+#include "app/sim_relief.h"
 #include "app/sim_scenario.h"
 #include "blender/geotiff_io.h"
 #include "core/camera_io.h"
@@ -235,6 +237,146 @@ TEST(Simulate, Mp4VideoKeepsFrameTimes) {
   std::getline(poses, header);
   std::getline(poses, first);
   EXPECT_EQ(first.rfind("0.000000000,", 0), 0u) << first;  // truth on the same clock
+}
+
+// Reversed playback: the same poses in reverse order, on a clock that still runs forward.
+TEST(SimFlight, ReversedPlaybackIsTheForwardFlightBackwards) {
+  SimScenario s;
+  s.flight.duration_s = 12;
+  const std::vector<TruthPose> forward = SimulatedFlight(s).Frames();
+  s.flight.reverse = true;
+  const SimulatedFlight reversed_flight(s);
+  const std::vector<TruthPose> reversed = reversed_flight.Frames();
+  ASSERT_EQ(reversed.size(), forward.size());
+  const size_t n = forward.size();
+  for (size_t i = 0; i < n; ++i) {
+    EXPECT_EQ(reversed[i].t_v_ns, forward[i].t_v_ns);  // same forward clock
+    if (i > 0) {
+      EXPECT_GT(reversed[i].t_v_ns, reversed[i - 1].t_v_ns);
+    }
+    const Rigid3d& a = reversed[i].world_from_cam;
+    const Rigid3d& b = forward[n - 1 - i].world_from_cam;
+    // Equal up to the nanosecond rounding of frame times (8 m/s x 1 ns = 8e-9 m).
+    EXPECT_LT((a.translation - b.translation).norm(), 2e-8) << i;
+    EXPECT_LT(a.rotation.angularDistance(b.rotation), 1e-8) << i;
+  }
+  // Between frames too (motion blur and the GPS sample PoseAt): t ↦ forward(end − t).
+  const SimulatedFlight forward_flight([&] { SimScenario f = s; f.flight.reverse = false; return f; }());
+  const TimestampNs t = forward_flight.start_ns() + SecondsToNs(3.2101);
+  EXPECT_LT((reversed_flight.PoseAt(t).translation -
+             forward_flight.PoseAt(forward_flight.end_ns() - (t - forward_flight.start_ns())).translation).norm(), 1e-6);
+}
+
+// A hilly flight: truth/dem.tif holds the relief's ellipsoidal heights, and frame 0 agrees
+// with the truth ortho when each ortho pixel is lifted onto the truth DEM and projected
+// through the truth pose and lens; not when the relief is ignored, nor 0.3 m off.
+TEST(Simulate, HillyFlightWritesTheDemAndFramesMatchOrthoOnDem) {
+  const std::string out = testing::MakeTempDir("simulate") + "/hills";
+  SimulateArgs args;
+  args.out_dir = out;
+  args.sets = {"flight.duration_s=1", "flight.fps=5", "camera.noise_sigma=0", "camera.vignetting=0",
+               "camera.exposure_variation=0", "flight.lane_length_m=60", "world.margin_m=10",
+               "world.relief=hills", "world.relief_amplitude_m=12", "world.relief_wavelength_m=120",
+               "flight.altitude_m=70", "camera.format=png", "gps.formats=[csv]"};
+  ASSERT_EQ(RunSimulate(args), 0);
+  SimScenario s;
+  LoadSimScenario(ConfigNode::LoadFile(out + "/truth/scenario.yaml"), &s);
+  EXPECT_EQ(s.world.relief, "hills");
+  EXPECT_EQ(s.world.relief_amplitude_m, 12);
+  RasterGrid ortho_grid, dem_grid;
+  const cv::Mat ortho = ReadGeoRaster(out + "/truth/ortho.tif", &ortho_grid);
+  const cv::Mat dem = ReadDemRaster(out + "/truth/dem.tif", &dem_grid);
+  EXPECT_EQ(dem_grid.epsg, ortho_grid.epsg);
+  EXPECT_EQ(dem_grid.gsd_m, 1.0);
+  const LocalEnu enu(Geodetic{s.world.origin_lat_deg, s.world.origin_lon_deg, s.world.origin_alt_m});
+  const UtmProjection utm = UtmProjection::FromEpsg(dem_grid.epsg);
+  // The DEM's heights are the hills' (same seed and options), as ellipsoidal heights.
+  HillsOptions hills_options;
+  hills_options.amplitude_m = 12;
+  hills_options.wavelength_m = 120;
+  hills_options.seed = static_cast<uint64_t>(s.world.seed);
+  const HeightField hills = MakeProceduralHills(hills_options, {-300, -300}, {300, 300});
+  int checked = 0;
+  double relief_seen = 0;
+  for (int r = 5; r < dem.rows; r += dem.rows / 5) {
+    for (int c = 5; c < dem.cols; c += dem.cols / 5) {
+      const float alt = dem.at<float>(r, c);
+      ASSERT_TRUE(std::isfinite(alt)) << c << "," << r;
+      LatLon ll;
+      ASSERT_TRUE(utm.TryReverse(Eigen::Vector2d(dem_grid.ColToX(c), dem_grid.RowToY(r)), &ll));
+      const Eigen::Vector3d p = enu.Forward(Geodetic{ll.lat_deg, ll.lon_deg, alt});
+      EXPECT_NEAR(p.z(), hills.HeightAt(p.x(), p.y()), 0.01) << c << "," << r;
+      relief_seen = std::max(relief_seen, std::abs(p.z()));
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 25);
+  EXPECT_GT(relief_seen, 2.0);
+  // Frame 0 against ortho + DEM.
+  const Rigid3d cam_from_world = SimulatedFlight(s).Frames().front().world_from_cam.Inverse();
+  const Camera camera = LoadCameraYaml(out + "/camera.yaml");
+  const cv::Mat frame = cv::imread(out + "/frames/000000.png");
+  ASSERT_FALSE(frame.empty());
+  auto mean_difference = [&](double shift_m, bool use_dem) {
+    double sum = 0;
+    int n = 0;
+    for (int r = 0; r < ortho.rows; r += 6) {
+      for (int c = 0; c < ortho.cols; c += 6) {
+        LatLon ll;
+        const double x = ortho_grid.ColToX(c), y = ortho_grid.RowToY(r);
+        if (!utm.TryReverse(Eigen::Vector2d(x + shift_m, y), &ll)) continue;
+        const double dc = (x - dem_grid.x_min_m) / dem_grid.gsd_m - 0.5, dr = (dem_grid.y_max_m - y) / dem_grid.gsd_m - 0.5;
+        if (dc < 0 || dr < 0 || dc > dem.cols - 2 || dr > dem.rows - 2) continue;
+        cv::Mat h;
+        cv::getRectSubPix(dem, cv::Size(1, 1), cv::Point2f(static_cast<float>(dc), static_cast<float>(dr)), h);
+        const double alt = use_dem ? h.at<float>(0, 0) : s.world.origin_alt_m;
+        const Eigen::Vector3d p_cam = cam_from_world * enu.Forward(Geodetic{ll.lat_deg, ll.lon_deg, alt});
+        if (p_cam.z() <= 0) continue;
+        const Eigen::Vector2d px = camera.Project(p_cam);
+        if (!(px.x() > 20 && px.y() > 20 && px.x() < frame.cols - 21 && px.y() < frame.rows - 21)) continue;
+        if (ortho.at<cv::Vec4b>(r, c)[3] == 0) continue;
+        cv::Mat f;
+        cv::getRectSubPix(frame, cv::Size(1, 1), cv::Point2f(static_cast<float>(px.x()), static_cast<float>(px.y())), f);
+        for (int k = 0; k < 3; ++k) sum += std::abs(f.at<cv::Vec3b>(0, 0)[k] - ortho.at<cv::Vec4b>(r, c)[k]);
+        n += 3;
+      }
+    }
+    EXPECT_GT(n, 3000);
+    return sum / n;
+  };
+  const double aligned = mean_difference(0.0, true), shifted = mean_difference(0.3, true),
+               flat = mean_difference(0.0, false);
+  EXPECT_LT(aligned, 3.0) << "mean |frame - ortho on DEM|, 8-bit DN";
+  EXPECT_GT(shifted, 1.5 * aligned) << "aligned " << aligned << ", 0.3 m off " << shifted;
+  EXPECT_GT(flat, 2.0 * aligned) << "aligned " << aligned << ", relief ignored " << flat;
+  std::cout << "frame 0 vs ortho on the DEM: " << aligned << " DN; 0.3 m off " << shifted << "; flat " << flat << "\n";
+  // The DEM as the world's relief: the simulator reads it back into the same heights.
+  SimWorldOptions from_dem = s.world;
+  from_dem.relief = "dem";
+  from_dem.dem = out + "/truth/dem.tif";
+  from_dem.origin_alt_m = 0;  // replaced by the DEM's height at the origin
+  const HeightField back = MakeSimRelief(&from_dem, {-20, -20}, {20, 20});
+  EXPECT_NEAR(from_dem.origin_alt_m, s.world.origin_alt_m, 0.01);
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(0, 0), Eigen::Vector2d(13.3, -7.1), Eigen::Vector2d(-18, 19)})
+    EXPECT_NEAR(back.HeightAt(p.x(), p.y()), hills.HeightAt(p.x(), p.y()), 0.02) << p.transpose();
+  from_dem.relief_spacing_m = 20;
+  EXPECT_THROW(MakeSimRelief(&from_dem, {-2000, -2000}, {2000, 2000}), InputError);  // the DEM is too small
+}
+
+// The drone cannot fly into a hill.
+TEST(Simulate, RefusesAFlightBelowTheHills) {
+  SimulateArgs args;
+  args.out_dir = testing::MakeTempDir("simulate") + "/low";
+  // 10 m above the origin's ground, over 80 m of ±100 m hills two wavelengths long: some
+  // point of the track is more than 5 m higher than the origin.
+  args.sets = {"flight.duration_s=10", "flight.lane_length_m=100", "world.margin_m=5", "world.relief=hills",
+               "world.relief_amplitude_m=100", "world.relief_wavelength_m=40", "flight.altitude_m=10"};
+  try {
+    RunSimulate(args);
+    ADD_FAILURE() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("flight.altitude_m"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Simulate, RefusesANonEmptyFolderWithoutForce) {
