@@ -5,16 +5,21 @@ orthofuse_add_library(
     app_config.cc
     config_command.cc
     eval_command.cc
+    gps_synth_command.cc
     info_command.cc
     input_summary.cc
     map_command.cc
     plot.cc
+    run_command.cc
+    session_files.cc
     sim_flight.cc
     sim_gps.cc
     sim_imaging.cc
+    sim_relief.cc
     sim_scenario.cc
     sim_truth.cc
     simulate_command.cc
+    slam_command.cc
   PUBLIC_LINK
     orthofuse_render
 )
@@ -34,3 +39,4 @@ endif()
 orthofuse_add_test(NAME app/simulate SRCS simulate_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/map SRCS map_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/eval_command SRCS eval_command_test.cc LINK orthofuse_app)
+orthofuse_add_test(NAME app/slam SRCS slam_test.cc LINK orthofuse_app TIMEOUT 600)

@@ -79,6 +79,7 @@ AppConfig LoadAppConfig(const std::string& path) {
   blender.Get("gain_compensation", &config.blender.gain_compensation);
   blender.Get("max_view_angle_deg", &config.blender.max_view_angle_deg);
   blender.Validate(config.blender);
+  LoadSlamOptions(root.Section("slam"), &config.slam);
   root.CheckNoUnknownKeys();
   return config;
 }

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "core/frame_source_options.h"
+#include "core/slam_system.h"
 #include "gps_sync/gps_reader_options.h"
 
 namespace orthofuse {
@@ -44,6 +45,7 @@ struct AppConfig {
   MapCrsOptions map;
   CameraSelectOptions camera;
   BlenderConfigOptions blender;
+  SlamOptions slam;  // `orthofuse run`: the feature SLAM
 };
 
 // Loads `path` (every key optional; an absent key keeps its default). Throws InputError

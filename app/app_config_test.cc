@@ -46,6 +46,21 @@ TEST(AppConfig, DefaultYamlMatchesBuiltInDefaults) {
   EXPECT_EQ(file.blender.memory_budget_mb, built_in.blender.memory_budget_mb);
   EXPECT_EQ(file.blender.gain_compensation, built_in.blender.gain_compensation);
   EXPECT_EQ(file.blender.max_view_angle_deg, built_in.blender.max_view_angle_deg);
+  EXPECT_EQ(file.frames.reverse, built_in.frames.reverse);
+  EXPECT_EQ(file.slam.working_max_side, built_in.slam.working_max_side);
+  EXPECT_EQ(file.slam.orb.num_features, built_in.slam.orb.num_features);
+  EXPECT_EQ(file.slam.orb_init.num_features, built_in.slam.orb_init.num_features);
+  EXPECT_EQ(file.slam.orb.num_levels, built_in.slam.orb.num_levels);
+  EXPECT_EQ(file.slam.init_window_px, built_in.slam.init_window_px);
+  EXPECT_EQ(file.slam.init.min_parallax_deg, built_in.slam.init.min_parallax_deg);
+  EXPECT_EQ(file.slam.track_radius_px, built_in.slam.track_radius_px);
+  EXPECT_EQ(file.slam.min_tracked_inliers, built_in.slam.min_tracked_inliers);
+  EXPECT_EQ(file.slam.keyframe_tracked_ratio, built_in.slam.keyframe_tracked_ratio);
+  EXPECT_EQ(file.slam.keyframe_max_interval_s, built_in.slam.keyframe_max_interval_s);
+  EXPECT_EQ(file.slam.ba_window, built_in.slam.ba_window);
+  EXPECT_EQ(file.slam.cull_keyframes, built_in.slam.cull_keyframes);
+  EXPECT_EQ(file.slam.lost_frames_before_new_map, built_in.slam.lost_frames_before_new_map);
+  EXPECT_EQ(file.slam.deterministic, built_in.slam.deterministic);
 }
 
 TEST(AppConfig, RejectsUnknownKeysWrongTypesAndRanges) {
@@ -53,7 +68,10 @@ TEST(AppConfig, RejectsUnknownKeysWrongTypesAndRanges) {
   EXPECT_EQ(ErrorOf("blender:\n  bands: 5\n"), "c.yaml:2: unknown key 'blender.bands'");
   EXPECT_EQ(ErrorOf("blender:\n  num_bands: 9\n"),
             "c.yaml:2: key 'blender.num_bands': must be in [1, 8], is 9");
-  EXPECT_EQ(ErrorOf("slam:\n  x: 1\n"), "c.yaml:1: unknown key 'slam'");
+  EXPECT_EQ(ErrorOf("slam:\n  x: 1\n"), "c.yaml:2: unknown key 'slam.x'");
+  EXPECT_EQ(ErrorOf("slam:\n  features: 5\n"),
+            "c.yaml:2: key 'slam.features': must be in [100, 20000]");
+  EXPECT_EQ(ErrorOf("slam:\n  tracker: 1\n"), "c.yaml:2: unknown key 'slam.tracker'");
   EXPECT_EQ(ErrorOf("gps:\n  max_hacc_m: lots\n"),
             "c.yaml:2: key 'gps.max_hacc_m': expected a number, got 'lots'");
   EXPECT_EQ(ErrorOf("map:\n  crs: EPSG:4326\n"),

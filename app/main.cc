@@ -8,6 +8,9 @@
 #include "app/commands.h"
 #include "app/eval_command.h"
 #include "app/map_command.h"
+#include "app/run_command.h"
+#include "app/slam_command.h"
+#include "app/gps_synth_command.h"
 #include "core/input_error.h"
 
 namespace {
@@ -67,6 +70,9 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--set", sim.sets, "override a scenario key, e.g. flight.altitude_m=120")
       ->take_all();
   sim_cmd->add_flag("--force", sim.force, "write into a folder that is not empty");
+  bool sim_reverse = false;
+  sim_cmd->add_flag("--reverse", sim_reverse, "reversed playback: the frames in reverse order on a "
+                                              "forward clock (same as --set flight.reverse=true)");
 
   orthofuse::EvalArgs eval;
   CLI::App* eval_cmd = app.add_subcommand(
@@ -78,6 +84,14 @@ int main(int argc, char** argv) {
   eval_cmd->add_option("--mosaic", eval.mosaic, "mosaic raster (default: mosaic.tif, else mosaic.vrt)");
   eval_cmd->add_option("--out", eval.out_dir, "where eval.json and the plots go (default: --result)");
 
+  orthofuse::EvalSuiteArgs suite;
+  CLI::App* suite_cmd = app.add_subcommand(
+      "eval-suite", "summarise many eval.json files: suite.md table and cumulative error plots");
+  suite_cmd->add_option("inputs", suite.inputs, "folders (searched for eval.json) or eval.json files")
+      ->required();
+  suite_cmd->add_option("--out", suite.out_dir, "where suite.md, suite.csv and the plots go "
+                                                "(default: the first folder)");
+
   orthofuse::MapArgs map_args;
   CLI::App* map_cmd = app.add_subcommand(
       "map", "blend a dataset with known poses (NPU dataset, simulated flight) into GeoTIFF tiles");
@@ -85,6 +99,10 @@ int main(int argc, char** argv) {
   map_cmd->add_option("--out", map_args.out_dir, "session folder")->required();
   map_cmd->add_option("--gsd", map_args.gsd_m, "mosaic metres per pixel (default: from the poses)")
       ->check(CLI::PositiveNumber);
+  map_cmd->add_option("--dem", map_args.dem_path,
+                      "ground model from a DEM GeoTIFF (ellipsoidal heights, e.g. FLIGHT/truth/dem.tif; "
+                      "default: the plane)")
+      ->check(CLI::ExistingFile);
   int map_bands = 0, map_memory_mb = 0;
   map_cmd->add_option("--bands", map_bands, "multiband pyramid bands (overrides blender.num_bands)")
       ->check(CLI::Range(1, 8));
@@ -100,6 +118,41 @@ int main(int argc, char** argv) {
                     "measure how well neighbouring keyframes line up (slower)");
   bool no_gain = false;
   map_cmd->add_flag("--no-gain-compensation", no_gain, "blend keyframes with their own exposure");
+
+  orthofuse::RunArgs run_args;
+  CLI::App* run_cmd = app.add_subcommand(
+      "run", "map a flight end to end from video and GPS: SLAM, time sync, georeference, mosaic");
+  run_cmd->add_option("input", run_args.input, "flight folder, photo folder, video or NPU dataset")->required();
+  run_cmd->add_option("--out", run_args.out_dir, "session folder")->required();
+  run_cmd->add_option("--gps", run_args.gps, "GPS log to use (default: the input's own)");
+  run_cmd->add_option("--gsd", run_args.gsd_m, "mosaic metres per pixel (default: from the keyframes)")
+      ->check(CLI::PositiveNumber);
+  run_cmd->add_option("--max-frames", run_args.max_frames, "stop after this many frames");
+  run_cmd->add_flag("--deterministic", run_args.deterministic,
+                    "local mapping inline: the same input gives the same keyframes (slower)");
+  run_cmd->add_flag("--force", run_args.force, "write into a folder that is not empty");
+  int run_stride = 0;
+  run_cmd->add_option("--stride", run_stride, "track every n-th frame (overrides frames.stride)")
+      ->check(CLI::PositiveNumber);
+
+  orthofuse::SlamArgs slam_args;
+  CLI::App* slam_cmd = app.add_subcommand(
+      "slam", "run the feature SLAM alone and score it against the input's reference trajectory");
+  slam_cmd->add_option("input", slam_args.input, "flight folder, frame folder or NPU dataset")->required();
+  slam_cmd->add_option("--out", slam_args.out_dir, "where the trajectories and slam_eval.json go")->required();
+  slam_cmd->add_flag("--reverse", slam_args.reverse, "play the frames backwards (frame lists only)");
+  slam_cmd->add_flag("--deterministic", slam_args.deterministic, "local mapping inline (reproducible)");
+
+  orthofuse::GpsSynthArgs synth_args;
+  CLI::App* synth_cmd = app.add_subcommand(
+      "gps-from-poses", "write a GPS log synthesised from an NPU dataset's reference trajectory");
+  synth_cmd->add_option("input", synth_args.input, "NPU dataset folder")->required();
+  synth_cmd->add_option("--out", synth_args.out_csv, "CSV file to write")->required();
+  synth_cmd->add_option("--t-vg", synth_args.t_vg_s, "clock offset t_g - t_v, seconds");
+  synth_cmd->add_option("--rate", synth_args.rate_hz, "fixes per second");
+  synth_cmd->add_option("--hacc", synth_args.hacc_m, "horizontal noise, 1-sigma per axis, metres");
+  synth_cmd->add_option("--vacc", synth_args.vacc_m, "vertical noise, 1-sigma, metres");
+  synth_cmd->add_option("--seed", synth_args.seed, "noise seed");
 
   orthofuse::ExportArgs export_args;
   CLI::App* export_cmd = app.add_subcommand(
@@ -122,13 +175,19 @@ int main(int argc, char** argv) {
     orthofuse::AppConfig config = config_file.empty() ? orthofuse::DefaultAppConfig()
                                                       : orthofuse::LoadAppConfig(config_file);
     if (map_stride > 0) config.frames.stride = map_stride;
+    if (run_stride > 0) config.frames.stride = run_stride;
     if (map_bands > 0) config.blender.num_bands = map_bands;
     if (map_memory_mb > 0) config.blender.memory_budget_mb = map_memory_mb;
     if (no_gain) config.blender.gain_compensation = false;
     if (*info_cmd) return orthofuse::RunInfo(info, config);
+    if (sim_reverse) sim.sets.push_back("flight.reverse=true");
     if (*sim_cmd) return orthofuse::RunSimulate(sim);
     if (*eval_cmd) return orthofuse::RunEval(eval);
+    if (*suite_cmd) return orthofuse::RunEvalSuite(suite);
     if (*map_cmd) return orthofuse::RunMap(map_args, config);
+    if (*run_cmd) return orthofuse::RunRun(run_args, config);
+    if (*slam_cmd) return orthofuse::RunSlam(slam_args, config);
+    if (*synth_cmd) return orthofuse::RunGpsSynth(synth_args);
     if (*export_cmd) {
       if (export_args.xyz_min_zoom >= 0 && export_args.xyz_max_zoom < export_args.xyz_min_zoom) {
         export_args.xyz_max_zoom = export_args.xyz_min_zoom;

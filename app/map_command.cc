@@ -13,6 +13,7 @@
 #include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
 
+#include "app/session_files.h"
 #include "blender/height_grid_io.h"
 #include "blender/mosaic_export.h"
 #include "blender/mosaic_session.h"
@@ -79,21 +80,6 @@ double MedianNadirGsd(const PosedInput& in) {
   if (gsd.empty()) throw InputError("poses", "no pose is above the ground plane");
   std::nth_element(gsd.begin(), gsd.begin() + gsd.size() / 2, gsd.end());
   return gsd[gsd.size() / 2];
-}
-
-void WriteKeyframesCsv(const std::string& path, const std::vector<std::pair<TimestampNs, Rigid3d>>& keyframes,
-                       const LocalEnu& enu) {
-  std::ofstream out(path);
-  out << "time,lat,lon,alt,qw,qx,qy,qz\n";
-  char buf[200];
-  for (const auto& [t, pose] : keyframes) {
-    const Geodetic g = enu.Reverse(pose.translation);
-    const Eigen::Quaterniond& q = pose.rotation;
-    std::snprintf(buf, sizeof(buf), ",%.10f,%.10f,%.4f,%.9f,%.9f,%.9f,%.9f\n", g.lat_deg, g.lon_deg, g.alt_m,
-                  q.w(), q.x(), q.y(), q.z());
-    out << FormatSeconds(t) << buf;
-  }
-  if (!out) throw InputError(path, "write failed");
 }
 
 // How far keyframe b's rectified image is shifted against a's where they overlap, mosaic px

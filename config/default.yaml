@@ -11,6 +11,7 @@ frames:                # which frames of a video / frame folder / photo folder /
   start_s: 0.0         # window start, seconds after the source's first frame (inclusive); >= 0
   end_s: -1.0          # window end, seconds after the first frame (exclusive); < 0: to the end
   max_frames: 0        # use at most this many frames; 0: no limit; integer >= 0
+  reverse: false       # play a frame list backwards on a forward-running clock (not videos)
 
 gps:                   # how GPS logs are read
   nmea_require_checksum: true   # NMEA: skip sentences without a *hh checksum (wrong ones always are)
@@ -36,3 +37,19 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
                            # least recently used spill to SESSION/spill and come back on demand
   gain_compensation: true  # match each keyframe's exposure to the mosaic already under it
   max_view_angle_deg: 50.0 # clip rays farther than this from the ground normal, degrees (0, 85]
+
+slam:                  # the feature SLAM of `orthofuse run` (monocular, ORB + Ceres local BA)
+  working_max_side: 960    # frames are undistorted and downscaled so the longest side is at most this, px [160, 4096]
+  features: 1500           # ORB features per frame, spread over a grid of cells [100, 20000]
+  init_features: 3000      # features while initialising (more matches for the two-view start)
+  pyramid_levels: 8        # ORB scale pyramid levels (factor 1.2) [1, 16]
+  init_window_px: 150.0    # initialisation: matches searched this far from the same pixel, px
+  init_min_parallax_deg: 1.0  # initialisation needs this median parallax of the triangulated points, degrees
+  track_radius_px: 15.0    # projection search radius around the predicted pixel (times the octave scale), px
+  min_tracked_inliers: 30  # fewer inliers than this after the local-map pass: the frame is lost
+  keyframe_tracked_ratio: 0.8   # new keyframe when fewer than this fraction of the reference keyframe's points is tracked
+  keyframe_max_interval_s: 1.0  # ... or the last keyframe is older than this, seconds
+  ba_window: 10            # keyframes optimised together in local BA (the rest that see their points are fixed)
+  cull_keyframes: true     # drop keyframes whose points other keyframes see 3 times (90 %)
+  lost_frames_before_new_map: 20  # frames lost in a row before a new map starts (the georeference joins them)
+  deterministic: false     # local mapping inline in the tracking thread: the same input gives the same keyframes

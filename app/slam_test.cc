@@ -1,0 +1,133 @@
+// The feature SLAM on simulated flights: tracking accuracy against the truth, determinism,
+// and loss + relocalisation over a blanked stretch of frames.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+
+#include "app/commands.h"
+#include "core/camera_io.h"
+#include "core/frame_source.h"
+#include "core/slam_system.h"
+#include "core/trajectory_eval.h"
+#include "tests/testing.h"
+
+namespace orthofuse {
+namespace {
+
+namespace fs = std::filesystem;
+
+// One short simulated flight shared by the tests: 100 m up, 8 m/s, 10 frames/s, a lane, a
+// turn and the next lane (26 s, 260 frames).
+class SlamOnSimulatedFlight : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(testing::MakeTempDir("slam_sim"));
+    SimulateArgs sim;
+    sim.out_dir = *dir_;
+    sim.force = true;
+    sim.sets = {"flight.duration_s=26", "flight.lane_length_m=120", "flight.fps=10", "world.margin_m=60",
+                "gps.formats=[csv]"};
+    ASSERT_EQ(RunSimulate(sim), 0);
+    for (const TruthPoseRow& row : ReadTruthPosesCsv(*dir_ + "/truth/poses.csv")) truth_->push_back(row.pose);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+
+  struct Result {
+    SlamStats stats;
+    std::vector<std::pair<int, TimedPose>> keyframes;
+    std::vector<std::pair<int, TimedPose>> frames;
+  };
+  // Runs the SLAM (deterministic) over the flight; frames in [blank_from, blank_to) are black.
+  static Result Run(int64_t max_frames = -1, int64_t blank_from = -1, int64_t blank_to = -1,
+                    SlamOptions options = SlamOptions()) {
+    const Camera camera = LoadCameraYaml(*dir_ + "/camera.yaml");
+    options.deterministic = true;
+    Slam slam(camera, options);
+    std::unique_ptr<FrameSource> source = OpenFrameSource(*dir_, FrameSourceOptions());
+    Frame frame;
+    int64_t n = 0;
+    while ((max_frames < 0 || n < max_frames) && source->Next(&frame)) {
+      if (frame.index >= blank_from && frame.index < blank_to) frame.image.setTo(cv::Scalar::all(0));
+      slam.Track(frame);
+      slam.TakeMessages();
+      ++n;
+    }
+    slam.Finish();
+    return {slam.Stats(), slam.KeyframePoses(), slam.FramePoses()};
+  }
+  static TrajectoryEval Score(const std::vector<std::pair<int, TimedPose>>& poses, int map_id) {
+    std::vector<TimedPose> est;
+    for (const auto& [m, p] : poses) {
+      if (m == map_id) est.push_back(p);
+    }
+    return EvaluateTrajectory(*truth_, est, TrajectoryEvalOptions());
+  }
+
+  static std::string* dir_;
+  static std::vector<TimedPose>* truth_;
+};
+
+std::string* SlamOnSimulatedFlight::dir_ = nullptr;
+std::vector<TimedPose>* SlamOnSimulatedFlight::truth_ = new std::vector<TimedPose>();
+
+TEST_F(SlamOnSimulatedFlight, TracksTheWholeFlightWithinHalfAPercentOfAltitude) {
+  const Result r = Run();
+  SCOPED_TRACE(r.stats.BriefReport());
+  EXPECT_EQ(r.stats.maps, 1);
+  // Only the frames before the map exists are untracked.
+  EXPECT_LE(r.stats.frames - r.stats.frames_tracked, 15);
+  const TrajectoryEval frames = Score(r.frames, 0);
+  const TrajectoryEval keyframes = Score(r.keyframes, 0);
+  SCOPED_TRACE(frames.BriefReport());
+  ASSERT_TRUE(frames.ate_valid);
+  EXPECT_GE(frames.keyframes_matched, 240);
+  EXPECT_LT(frames.ate_rmse_m, 0.5);     // 0.5 % of 100 m
+  EXPECT_LT(keyframes.ate_rmse_m, 0.5);
+  EXPECT_LT(frames.rpe_time.rotation_rmse_deg, 0.5);  // the local frame's rotation is arbitrary: RPE
+  EXPECT_GE(r.keyframes.size(), 10u);
+}
+
+TEST_F(SlamOnSimulatedFlight, DeterministicModeGivesTheSameKeyframes) {
+  const Result a = Run(80);
+  const Result b = Run(80);
+  ASSERT_EQ(a.keyframes.size(), b.keyframes.size());
+  ASSERT_GT(a.keyframes.size(), 2u);
+  for (size_t i = 0; i < a.keyframes.size(); ++i) {
+    EXPECT_EQ(a.keyframes[i].second.t_ns, b.keyframes[i].second.t_ns);
+    EXPECT_EQ((a.keyframes[i].second.world_from_cam.translation - b.keyframes[i].second.world_from_cam.translation).norm(), 0.0);
+  }
+}
+
+TEST_F(SlamOnSimulatedFlight, ABlankedStretchIsLostThenRecovered) {
+  // 1.5 s of black frames in the middle of the first lane: the drone moves 12 m (84 px). With
+  // the motion model's second-chance window narrowed to 20 px it cannot bridge that, so
+  // tracking must relocalise against the keyframes (or restart a map).
+  SlamOptions options;
+  options.track_wide_radius_px = 20;
+  const Result r = Run(-1, 100, 115, options);
+  SCOPED_TRACE(r.stats.BriefReport());
+  EXPECT_GE(r.stats.frames_lost, 15);
+  // Either relocalised into the same map or restarted a second one; tracking resumes.
+  EXPECT_TRUE(r.stats.relocalisations >= 1 || r.stats.maps == 2);
+  EXPECT_GE(r.stats.frames_tracked, r.stats.frames - 15 - 15 - 25);
+  int64_t after = 0;
+  for (const auto& [m, p] : r.frames) after += p.t_ns > (*truth_)[120].t_ns ? 1 : 0;
+  EXPECT_GE(after, 130);
+  std::map<int, int> sizes;
+  for (const auto& [m, p] : r.frames) ++sizes[m];
+  int best = 0, best_n = 0;
+  for (const auto& [m, n] : sizes) {
+    if (n > best_n) best = m, best_n = n;
+  }
+  const TrajectoryEval e = Score(r.frames, best);
+  SCOPED_TRACE(e.BriefReport());
+  EXPECT_LT(e.ate_rmse_m, 1.0);
+}
+
+}  // namespace
+}  // namespace orthofuse
