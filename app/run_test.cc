@@ -1,0 +1,86 @@
+// `orthofuse run` end to end on a short simulated flight: frames -> SLAM -> time sync ->
+// mosaic, scored against the simulator's truth.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "app/app_config.h"
+#include "app/commands.h"
+#include "app/run_command.h"
+#include "core/trajectory_eval.h"
+#include "gps_sync/geodesy.h"
+#include "tests/testing.h"
+
+namespace orthofuse {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+double JsonNumber(const std::string& json, const std::string& key) {
+  const size_t at = json.find("\"" + key + "\": ");
+  if (at == std::string::npos) return NAN;
+  return std::stod(json.substr(at + key.size() + 4));
+}
+
+TEST(Run, RecoversTheClockOffsetAndGeoreferencesTheMosaic) {
+  const std::string flight = testing::MakeTempDir("run_flight");
+  SimulateArgs sim;
+  sim.out_dir = flight;
+  sim.force = true;
+  // Two lanes and a turn at 5 frames/s; GPS 5 Hz, 2 m / 4 m noise, t_vg = -1.3 s.
+  sim.sets = {"flight.duration_s=36", "flight.lane_length_m=100", "flight.fps=5", "world.margin_m=60",
+              "gps.formats=[csv]", "gps.t_vg_s=-1.3"};
+  ASSERT_EQ(RunSimulate(sim), 0);
+
+  const std::string session = testing::MakeTempDir("run_session");
+  RunArgs args;
+  args.input = flight;
+  args.out_dir = session;
+  args.force = true;
+  args.deterministic = true;
+  ASSERT_EQ(RunRun(args, DefaultAppConfig()), 0);
+  ASSERT_TRUE(fs::exists(session + "/mosaic.vrt"));
+  ASSERT_TRUE(fs::exists(session + "/sync.json"));
+
+  const std::string sync = ReadAll(session + "/sync.json");
+  const double t_vg = JsonNumber(sync, "t_vg_s");
+  EXPECT_NEAR(t_vg, -1.3, 0.1) << sync.substr(0, 800);
+
+  // Keyframe centres against the truth, on the truth's ENU frame.
+  std::vector<TimedPose> truth;
+  const std::vector<TruthPoseRow> rows = ReadTruthPosesCsv(flight + "/truth/poses.csv");
+  for (const TruthPoseRow& r : rows) truth.push_back(r.pose);
+  // The truth ENU origin is the first pose's geodetic position minus its ENU offset: recover
+  // it from any row (lat/lon/alt and x/y/z of the same point).
+  const LocalEnu enu(Geodetic{rows.front().lat_deg, rows.front().lon_deg, rows.front().alt_m});
+  std::vector<TimedPose> estimate;
+  for (const KeyframeRow& k : ReadKeyframesCsv(session + "/keyframes.csv")) {
+    TimedPose p;
+    p.t_ns = k.t_v_ns;
+    p.world_from_cam.rotation = k.world_from_cam_rotation;
+    p.world_from_cam.translation =
+        enu.Forward(Geodetic{k.lat_deg, k.lon_deg, k.alt_m}) + rows.front().pose.world_from_cam.translation;
+    estimate.push_back(p);
+  }
+  ASSERT_GE(estimate.size(), 20u);
+  const TrajectoryEval e = EvaluateTrajectory(truth, estimate, TrajectoryEvalOptions());
+  SCOPED_TRACE(e.BriefReport());
+  EXPECT_GE(e.keyframes_matched, static_cast<int>(estimate.size()) - 1);
+  // Absolute georeferencing from 2 m / 4 m GPS noise: metres, not tens of metres.
+  EXPECT_LT(e.horizontal_error_m.rmse, 2.0);
+  EXPECT_LT(e.vertical_error_m.rmse, 3.0);
+  EXPECT_LT(e.rotation_error_deg.rmse, 3.0);
+}
+
+}  // namespace
+}  // namespace orthofuse
