@@ -12,16 +12,7 @@ namespace {
 
 constexpr int kHistogramBins = 30;
 
-int Hamming(const uchar* a, const uchar* b) {
-  int dist = 0;
-  for (int i = 0; i < 32; i += 8) {
-    uint64_t va, vb;
-    std::memcpy(&va, a + i, 8);
-    std::memcpy(&vb, b + i, 8);
-    dist += __builtin_popcountll(va ^ vb);
-  }
-  return dist;
-}
+int Hamming(const uchar* a, const uchar* b) { return HammingDistance32(a, b); }
 
 void CheckDescriptors(const cv::Mat& d, size_t expected_rows, const char* what) {
   if (d.rows == 0 && expected_rows == 0) return;

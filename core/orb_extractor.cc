@@ -380,13 +380,15 @@ int DescriptorDistance(const cv::Mat& a, const cv::Mat& b) {
   if (a.type() != CV_8U || b.type() != CV_8U || a.rows != 1 || b.rows != 1 || a.cols != 32 || b.cols != 32) {
     return 256;
   }
-  const uchar* pa = a.ptr<uchar>(0);
-  const uchar* pb = b.ptr<uchar>(0);
+  return HammingDistance32(a.ptr<uchar>(0), b.ptr<uchar>(0));
+}
+
+int HammingDistance32(const uchar* a, const uchar* b) {
   int dist = 0;
   for (int i = 0; i < 32; i += 8) {
     uint64_t va, vb;
-    std::memcpy(&va, pa + i, 8);
-    std::memcpy(&vb, pb + i, 8);
+    std::memcpy(&va, a + i, 8);
+    std::memcpy(&vb, b + i, 8);
     dist += __builtin_popcountll(va ^ vb);
   }
   return dist;

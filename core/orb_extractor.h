@@ -81,5 +81,7 @@ class OrbExtractor {
 
 // Hamming distance of two 1x32 CV_8U rows (0..256); 256 when either is not such a row.
 int DescriptorDistance(const cv::Mat& a, const cv::Mat& b);
+// The same on raw 32-byte descriptors (the matchers' inner loop).
+int HammingDistance32(const uchar* a, const uchar* b);
 
 }  // namespace orthofuse

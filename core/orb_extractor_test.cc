@@ -16,34 +16,7 @@
 namespace orthofuse {
 namespace {
 
-// Aerial-like texture: noise blurred at several scales (fields, bushes, grain) plus shapes
-// (roofs, roads), 8-bit gray. Deterministic for a seed.
-cv::Mat SyntheticImage(int width, int height, uint64_t seed) {
-  Rng rng(seed);
-  cv::Mat acc(height, width, CV_32F, cv::Scalar(0));
-  for (double sigma : {1.0, 3.0, 9.0, 27.0}) {
-    cv::Mat noise(height, width, CV_32F);
-    for (int y = 0; y < height; ++y) {
-      float* row = noise.ptr<float>(y);
-      for (int x = 0; x < width; ++x) row[x] = static_cast<float>(rng.Uniform(-1, 1));
-    }
-    cv::GaussianBlur(noise, noise, cv::Size(0, 0), sigma);
-    cv::normalize(noise, noise, -1, 1, cv::NORM_MINMAX);
-    acc += noise * (20.0 + 10.0 * sigma / 9.0);
-  }
-  cv::Mat image;
-  acc.convertTo(image, CV_8U, 1.0, 128.0);
-  for (int i = 0; i < 60; ++i) {
-    const cv::Point c(rng.Int(0, width - 1), rng.Int(0, height - 1));
-    const cv::Scalar value(rng.Int(0, 255));
-    if (i % 2 == 0) {
-      cv::rectangle(image, cv::Rect(c.x, c.y, rng.Int(8, 60), rng.Int(8, 60)), value, cv::FILLED);
-    } else {
-      cv::circle(image, c, rng.Int(4, 30), value, cv::FILLED);
-    }
-  }
-  return image;
-}
+using testing::SyntheticImage;
 
 // Number of features in each cell of an n x n grid over the image.
 std::vector<int> CellCounts(const FrameFeatures& f, int n) {

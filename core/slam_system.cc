@@ -135,22 +135,6 @@ struct PointCopy {
   Eigen::Vector3d view_direction = Eigen::Vector3d::UnitZ();
 };
 
-// Linear (DLT) triangulation from two cam_from_world poses and normalised image points.
-bool Triangulate(const Rigid3d& c0, const Rigid3d& c1, const Eigen::Vector2d& x0,
-                 const Eigen::Vector2d& x1, Eigen::Vector3d* p) {
-  const Eigen::Matrix<double, 3, 4> P0 = c0.ToMatrix3x4();
-  const Eigen::Matrix<double, 3, 4> P1 = c1.ToMatrix3x4();
-  Eigen::Matrix4d A;
-  A.row(0) = x0.x() * P0.row(2) - P0.row(0);
-  A.row(1) = x0.y() * P0.row(2) - P0.row(1);
-  A.row(2) = x1.x() * P1.row(2) - P1.row(0);
-  A.row(3) = x1.y() * P1.row(2) - P1.row(1);
-  Eigen::JacobiSVD<Eigen::Matrix4d> svd(A, Eigen::ComputeFullV);
-  const Eigen::Vector4d X = svd.matrixV().col(3);
-  if (std::abs(X(3)) < 1e-12) return false;
-  *p = X.head<3>() / X(3);
-  return p->allFinite();
-}
 
 int PredictLevel(double distance, double max_distance, const FrameFeatures& f) {
   const int levels = static_cast<int>(f.level_scale.size());
@@ -1092,7 +1076,7 @@ int Slam::Impl::TriangulateNewPoints(int64_t kf_id) {
       const Eigen::Vector3d r1 = n.cfw.rotation.conjugate() * Eigen::Vector3d(x1.x(), x1.y(), 1).normalized();
       if (r0.dot(r1) > cos_min_parallax) continue;
       Eigen::Vector3d X;
-      if (!Triangulate(cur.cfw, n.cfw, x0, x1, &X)) continue;
+      if (!TriangulateLinear(cur.cfw.ToMatrix3x4(), n.cfw.ToMatrix3x4(), x0, x1, &X)) continue;
       Eigen::Vector2d u0, u1;
       if (!ProjectPinhole(K_, cur.cfw, X, &u0) || !ProjectPinhole(K_, n.cfw, X, &u1)) continue;
       const double s0 = cur.f->level_sigma2[p0.octave], s1 = n.f->level_sigma2[p1.octave];

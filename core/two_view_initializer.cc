@@ -8,6 +8,7 @@
 #include <opencv2/core/eigen.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -18,6 +19,20 @@
 #include "core/random.h"
 
 namespace orthofuse {
+bool TriangulateLinear(const Eigen::Matrix<double, 3, 4>& P0, const Eigen::Matrix<double, 3, 4>& P1,
+                       const Eigen::Vector2d& x0, const Eigen::Vector2d& x1, Eigen::Vector3d* p) {
+  Eigen::Matrix4d A;
+  A.row(0) = x0.x() * P0.row(2) - P0.row(0);
+  A.row(1) = x0.y() * P0.row(2) - P0.row(1);
+  A.row(2) = x1.x() * P1.row(2) - P1.row(0);
+  A.row(3) = x1.y() * P1.row(2) - P1.row(1);
+  Eigen::JacobiSVD<Eigen::Matrix4d> svd(A, Eigen::ComputeFullV);
+  const Eigen::Vector4d X = svd.matrixV().col(3);
+  if (std::abs(X(3)) < 1e-12) return false;
+  *p = X.head<3>() / X(3);
+  return p->allFinite();
+}
+
 namespace {
 
 using Points = std::vector<Eigen::Vector2d>;
@@ -177,17 +192,12 @@ Model FindModel(bool homography, const Points& p0, const Points& p1, const std::
   return best;
 }
 
-// Linear (DLT) triangulation from two 3 x 4 pixel projection matrices.
+// Linear (DLT) triangulation from two 3 x 4 pixel projection matrices (NaN when degenerate).
 Eigen::Vector3d Triangulate(const Eigen::Matrix<double, 3, 4>& P0, const Eigen::Matrix<double, 3, 4>& P1,
                             const Eigen::Vector2d& x0, const Eigen::Vector2d& x1) {
-  Eigen::Matrix4d A;
-  A.row(0) = x0.x() * P0.row(2) - P0.row(0);
-  A.row(1) = x0.y() * P0.row(2) - P0.row(1);
-  A.row(2) = x1.x() * P1.row(2) - P1.row(0);
-  A.row(3) = x1.y() * P1.row(2) - P1.row(1);
-  Eigen::JacobiSVD<Eigen::Matrix4d> svd(A, Eigen::ComputeFullV);
-  const Eigen::Vector4d X = svd.matrixV().col(3);
-  return X.head<3>() / X(3);
+  Eigen::Vector3d p;
+  if (!TriangulateLinear(P0, P1, x0, x1, &p)) p.setConstant(std::numeric_limits<double>::quiet_NaN());
+  return p;
 }
 
 // What one motion hypothesis explains: ORB-SLAM's CheckRT.

@@ -62,4 +62,10 @@ bool InitializeTwoView(const PinholeIntrinsics& intrinsics, const std::vector<Ei
                        const std::vector<Eigen::Vector2d>& px1, const TwoViewOptions& options,
                        TwoViewResult* result, std::string* why_not);
 
+// Linear (DLT) triangulation of one point from two 3 x 4 projection matrices (pixel K[R|t]
+// or normalised [R|t]) and its image in each (same units). False when the point is at
+// infinity or the result is not finite. Used by the initialiser and the local mapper.
+bool TriangulateLinear(const Eigen::Matrix<double, 3, 4>& P0, const Eigen::Matrix<double, 3, 4>& P1,
+                       const Eigen::Vector2d& x0, const Eigen::Vector2d& x1, Eigen::Vector3d* p);
+
 }  // namespace orthofuse

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/core.hpp>
+
+#include <cstdint>
 #include <optional>
 #include <string>
 
@@ -18,6 +21,11 @@ std::string MakeTempDir(const std::string& prefix);
 
 // Writes `text` to `path` (creating it); returns path.
 std::string WriteFile(const std::string& path, const std::string& text);
+
+// Aerial-like 8-bit gray texture for feature tests: noise blurred at several scales
+// (fields, bushes, grain) plus filled rectangles and circles (roofs, roads). Deterministic
+// for a seed.
+cv::Mat SyntheticImage(int width, int height, uint64_t seed);
 
 }  // namespace orthofuse::testing
 
