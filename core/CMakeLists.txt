@@ -19,8 +19,10 @@ orthofuse_add_library(
     photo_folder_source.cc
     rigid3.cc
     sim3.cc
+    local_mapper.cc
     slam_map.cc
     slam_system.cc
+    slam_tracking.cc
     text.cc
     time.cc
     trajectory_eval.cc

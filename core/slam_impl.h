@@ -1,0 +1,166 @@
+#pragma once
+
+// Internal to the SLAM (core/slam_system.cc, slam_tracking.cc, local_mapper.cc): the
+// implementation class shared by the three files. Not part of the public API.
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include "core/bounded_queue.h"
+#include "core/slam_map.h"
+#include "core/slam_system.h"
+
+namespace orthofuse {
+
+namespace slam_internal {
+
+constexpr int kNoPoint = -1;
+
+inline double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  return v[mid];
+}
+
+// A frame as the tracker sees it.
+struct WorkingFrame {
+  int64_t index = -1;
+  TimestampNs t_ns = 0;
+  FrameFeatures features;
+  cv::Mat image;  // original BGR, kept for a keyframe
+  Rigid3d cam_from_world;
+  std::vector<int64_t> point_ids;  // per keypoint
+};
+
+// A local-map point copied out of the map for matching without the lock.
+struct PointCopy {
+  int64_t id = 0;
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  cv::Mat descriptor;
+  double min_distance = 0, max_distance = 0;
+  Eigen::Vector3d view_direction = Eigen::Vector3d::UnitZ();
+};
+
+
+inline int PredictLevel(double distance, double max_distance, const FrameFeatures& f) {
+  const int levels = static_cast<int>(f.level_scale.size());
+  if (levels <= 1 || distance <= 0 || max_distance <= 0) return 0;
+  const double log_scale = std::log(f.level_scale[1]);
+  int level = static_cast<int>(std::ceil(std::log(max_distance / distance) / log_scale));
+  return std::clamp(level, 0, levels - 1);
+}
+
+}  // namespace slam_internal
+
+using slam_internal::kNoPoint;
+using slam_internal::Median;
+using slam_internal::PointCopy;
+using slam_internal::PredictLevel;
+using slam_internal::WorkingFrame;
+
+class Slam::Impl {
+ public:
+  Impl(const Camera& camera, const SlamOptions& options);
+  ~Impl();
+
+  TrackingState Track(const Frame& frame);
+  void Finish();
+  std::vector<KeyframeMessage> TakeMessages();
+
+  SlamOptions options_;
+  Camera camera_;
+  Camera working_camera_;
+  PinholeIntrinsics K_;
+  cv::Mat undistort_x_, undistort_y_;
+  bool needs_undistort_ = false;
+  OrbExtractor extractor_;
+  OrbExtractor init_extractor_;
+
+  SlamMap map_;
+  TrackingState state_ = TrackingState::kNoImages;
+  int map_id_ = 0;
+
+  // Tracking state (frame thread only).
+  std::optional<WorkingFrame> init_ref_;
+  int64_t frames_since_init_ref_ = 0;
+  WorkingFrame last_frame_;
+  bool have_last_ = false;
+  Rigid3d velocity_;  // cam_from_world_now * world_from_cam_last
+  bool have_velocity_ = false;
+  int64_t ref_kf_ = -1;
+  int64_t last_kf_ = -1;
+  TimestampNs last_kf_t_ = 0;
+  int64_t frames_lost_in_a_row_ = 0;
+
+  // Frame poses relative to a reference keyframe (frame thread writes, readers lock).
+  mutable std::mutex frame_poses_mutex_;
+  struct FramePose {
+    int map_id;
+    TimestampNs t;
+    int64_t ref_kf;
+    Rigid3d cam_from_ref;
+  };
+  std::vector<FramePose> frame_poses_;
+
+  // Mapper thread.
+  BoundedQueue<int64_t> keyframe_queue_;
+  std::thread mapper_;
+  std::mutex idle_mutex_;
+  std::condition_variable idle_cv_;
+  int64_t keyframes_pending_ = 0;  // pushed and not yet processed
+  std::vector<int64_t> recent_points_;  // points created in recent keyframes (mapper only)
+
+  // Hooks.
+  mutable std::mutex hooks_mutex_;
+  BaExtensionFactory ba_factory_;
+  PositionPredictor predictor_;
+
+  // Outbox.
+  std::mutex messages_mutex_;
+  std::vector<KeyframeMessage> messages_;
+
+  // Stats.
+  mutable std::mutex stats_mutex_;
+  SlamStats stats_;
+  std::vector<double> track_ms_;
+  std::vector<double> mapping_ms_;
+
+  bool finished_ = false;
+
+  WorkingFrame Prepare(const Frame& frame, bool for_init);
+  void Initialize(WorkingFrame frame);
+  bool CreateInitialMap(const WorkingFrame& ref, WorkingFrame* cur,
+                        const std::vector<std::pair<int, int>>& matches, const TwoViewResult& result);
+  bool TrackFrame(WorkingFrame* frame);
+  int MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCopy>& points, double radius,
+                       const Rigid3d& start, bool keep_existing);
+  std::vector<PointCopy> LocalMapPoints(const WorkingFrame& frame, int64_t* best_kf);
+  bool Relocalise(WorkingFrame* frame, const std::vector<int64_t>& candidates);
+  std::vector<int64_t> RelocalisationCandidates(const WorkingFrame& frame);
+  bool NeedKeyframe(const WorkingFrame& frame, int inliers);
+  void MakeKeyframe(const WorkingFrame& frame);
+  void RecordFramePose(const WorkingFrame& frame);
+
+  // Mapper.
+  void MapperLoop();
+  // Blocks until at most `max_pending` keyframes wait for (or are in) local mapping.
+  void WaitForMapper(int64_t max_pending);
+  void ProcessKeyframe(int64_t kf_id);
+  void CullRecentPoints(int64_t kf_id);
+  int TriangulateNewPoints(int64_t kf_id);
+  int FuseWithNeighbours(int64_t kf_id);
+  std::vector<int64_t> LocalBundleAdjustment(int64_t kf_id);
+  std::vector<int64_t> CullKeyframes(int64_t kf_id);
+  KeyframeMessage MessageFor(const SlamKeyframe& kf, KeyframeMessage::Kind kind);
+  void Emit(std::vector<KeyframeMessage> messages);
+};
+
+}  // namespace orthofuse

@@ -1,0 +1,527 @@
+// The SLAM's tracking thread: initialisation, frame tracking, relocalisation, keyframe
+// decisions (Slam::Impl, core/slam_impl.h).
+#include <Eigen/Core>
+#include <glog/logging.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <set>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "core/slam_impl.h"
+
+namespace orthofuse {
+
+void Slam::Impl::Initialize(WorkingFrame frame) {
+  if (state_ == TrackingState::kNoImages) state_ = TrackingState::kInitializing;
+  if (!init_ref_ || static_cast<int>(init_ref_->features.keypoints.size()) < options_.init_min_matches) {
+    init_ref_ = std::move(frame);
+    frames_since_init_ref_ = 0;
+    return;
+  }
+  ++frames_since_init_ref_;
+  const std::vector<std::pair<int, int>> matches =
+      MatchInWindow(init_ref_->features, frame.features, options_.init_window_px, options_.match);
+  if (static_cast<int>(matches.size()) < options_.init_min_matches) {
+    VLOG(1) << "init: " << matches.size() << " matches, new reference frame";
+    init_ref_ = std::move(frame);
+    frames_since_init_ref_ = 0;
+    return;
+  }
+  std::vector<Eigen::Vector2d> px0, px1;
+  px0.reserve(matches.size());
+  px1.reserve(matches.size());
+  for (const auto& [a, b] : matches) {
+    px0.emplace_back(init_ref_->features.keypoints[a].pt.x, init_ref_->features.keypoints[a].pt.y);
+    px1.emplace_back(frame.features.keypoints[b].pt.x, frame.features.keypoints[b].pt.y);
+  }
+  TwoViewResult result;
+  std::string why_not;
+  if (!InitializeTwoView(K_, px0, px1, options_.init, &result, &why_not)) {
+    VLOG(1) << "init: " << why_not;
+    if (frames_since_init_ref_ > 90) {
+      init_ref_ = std::move(frame);
+      frames_since_init_ref_ = 0;
+    }
+    return;
+  }
+  if (CreateInitialMap(*init_ref_, &frame, matches, result)) {
+    state_ = TrackingState::kTracking;
+    have_velocity_ = false;
+    RecordFramePose(frame);
+    last_frame_ = std::move(frame);
+    have_last_ = true;
+    init_ref_.reset();
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.maps;
+  }
+}
+
+bool Slam::Impl::CreateInitialMap(const WorkingFrame& ref, WorkingFrame* cur,
+                                  const std::vector<std::pair<int, int>>& matches,
+                                  const TwoViewResult& result) {
+  // Both initial keyframes keep the (denser) initialisation features.
+  std::vector<int64_t> kf_ids;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    auto kf0 = std::make_unique<SlamKeyframe>();
+    kf0->id = map_.NewKeyframeId();
+    kf0->map_id = map_id_;
+    kf0->frame_index = ref.index;
+    kf0->t_ns = ref.t_ns;
+    kf0->cam_from_world = Rigid3d::Identity();
+    kf0->features = ref.features;
+    kf0->point_ids.assign(ref.features.keypoints.size(), kNoPoint);
+    kf0->image = ref.image;
+    auto kf1 = std::make_unique<SlamKeyframe>();
+    kf1->id = map_.NewKeyframeId();
+    kf1->map_id = map_id_;
+    kf1->frame_index = cur->index;
+    kf1->t_ns = cur->t_ns;
+    kf1->cam_from_world = result.cam1_from_cam0;
+    kf1->features = cur->features;
+    kf1->point_ids.assign(cur->features.keypoints.size(), kNoPoint);
+    kf1->image = cur->image;
+    const int64_t id0 = kf0->id, id1 = kf1->id;
+    map_.AddKeyframe(std::move(kf0));
+    map_.AddKeyframe(std::move(kf1));
+    for (size_t i = 0; i < result.points_in_cam0.size(); ++i) {
+      const auto& [a, b] = matches[result.point_match[i]];
+      auto mp = std::make_unique<MapPoint>();
+      mp->id = map_.NewPointId();
+      mp->map_id = map_id_;
+      mp->p_in_world = result.points_in_cam0[i];
+      mp->first_keyframe = id1;
+      const int64_t pid = mp->id;
+      map_.AddPoint(std::move(mp));
+      map_.AddObservation(id0, a, pid);
+      map_.AddObservation(id1, b, pid);
+      map_.UpdatePointGeometry(pid);
+    }
+    kf_ids = {id0, id1};
+  }
+  // Global BA of the two views (the first held fixed; the median-depth scale is kept).
+  BundleAdjustmentProblem ba;
+  ba.intrinsics = K_;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    for (int64_t id : kf_ids) {
+      const SlamKeyframe* kf = map_.keyframe(id);
+      ba.keyframes.push_back({id, kf->cam_from_world, id == kf_ids[0]});
+      for (size_t k = 0; k < kf->point_ids.size(); ++k) {
+        if (kf->point_ids[k] < 0) continue;
+        const cv::KeyPoint& kp = kf->features.keypoints[k];
+        ba.observations.push_back({id, kf->point_ids[k], Eigen::Vector2d(kp.pt.x, kp.pt.y),
+                                   kf->features.level_scale[kp.octave]});
+      }
+    }
+    for (const auto& [pid, mp] : map_.points()) {
+      if (!mp->bad && mp->map_id == map_id_) ba.points.push_back({pid, mp->p_in_world, false});
+    }
+  }
+  BundleAdjustmentSummary summary;
+  std::vector<int> outliers;
+  BundleAdjustmentOptions ba_options = options_.ba;
+  ba_options.max_iterations = std::max(ba_options.max_iterations, 20);
+  SolveBundleAdjustment(ba_options, &ba, nullptr, &summary, &outliers);
+  int good = 0;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    for (const BaKeyframe& k : ba.keyframes) map_.keyframe(k.id)->cam_from_world = k.cam_from_world;
+    for (const BaPoint& p : ba.points) map_.point(p.id)->p_in_world = p.p_in_world;
+    for (int o : outliers) map_.EraseObservation(ba.observations[o].keyframe_id, ba.observations[o].point_id);
+    // Rescale so the first keyframe's median depth is 1 after BA as well.
+    const double depth = map_.MedianDepth(kf_ids[0]);
+    const double s = depth > 0 ? 1.0 / depth : 1.0;
+    SlamKeyframe* kf1 = map_.keyframe(kf_ids[1]);
+    kf1->cam_from_world.translation *= s;
+    for (const auto& [pid, mp] : map_.points()) {
+      if (mp->map_id == map_id_) mp->p_in_world *= s;
+    }
+    good = map_.TrackedPoints(kf_ids[1], 2);
+    for (int64_t pid : kf1->point_ids) {
+      if (pid >= 0) map_.UpdatePointGeometry(pid);
+    }
+    if (good < options_.init.min_triangulated / 2) {
+      map_.EraseKeyframe(kf_ids[0]);
+      map_.EraseKeyframe(kf_ids[1]);
+      map_.PurgeBadPoints();
+    } else {
+      cur->cam_from_world = kf1->cam_from_world;
+      cur->point_ids = kf1->point_ids;
+    }
+  }
+  if (good < options_.init.min_triangulated / 2) {
+    LOG(INFO) << "SLAM init rejected after BA: " << good << " points left";
+    return false;
+  }
+  LOG(INFO) << "SLAM map " << map_id_ << " initialised from frames " << ref.index << " and " << cur->index << " ("
+            << (result.used_homography ? "homography" : "fundamental") << ", " << good << " points, parallax "
+            << result.median_parallax_deg << " deg; " << summary.BriefReport() << ")";
+  ref_kf_ = kf_ids[1];
+  last_kf_ = kf_ids[1];
+  last_kf_t_ = cur->t_ns;
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    stats_.keyframes += 2;
+  }
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    std::vector<KeyframeMessage> out;
+    out.push_back(MessageFor(*map_.keyframe(kf_ids[0]), KeyframeMessage::Kind::kNew));
+    out.push_back(MessageFor(*map_.keyframe(kf_ids[1]), KeyframeMessage::Kind::kNew));
+    Emit(std::move(out));
+  }
+  return true;
+}
+
+std::vector<PointCopy> Slam::Impl::LocalMapPoints(const WorkingFrame& frame, int64_t* best_kf) {
+  std::vector<PointCopy> out;
+  std::lock_guard<std::mutex> lock(map_.mutex());
+  // Keyframes that see the last frame's points, by count; then their covisible neighbours.
+  std::map<int64_t, int> counts;
+  for (int64_t pid : frame.point_ids) {
+    if (pid < 0) continue;
+    const MapPoint* mp = map_.point(pid);
+    if (mp == nullptr || mp->bad) continue;
+    for (const auto& [kf_id, kp] : mp->observations) {
+      (void)kp;
+      ++counts[kf_id];
+    }
+  }
+  std::vector<std::pair<int, int64_t>> ranked;
+  for (const auto& [id, n] : counts) ranked.push_back({n, id});
+  std::sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first > b.first : a.second > b.second;
+  });
+  std::vector<int64_t> kfs;
+  std::set<int64_t> seen;
+  for (const auto& r : ranked) {
+    if (static_cast<int>(kfs.size()) >= options_.local_map_keyframes) break;
+    const SlamKeyframe* kf = map_.keyframe(r.second);
+    if (kf == nullptr || kf->bad) continue;
+    kfs.push_back(r.second);
+    seen.insert(r.second);
+  }
+  if (kfs.empty() && ref_kf_ >= 0) {
+    kfs.push_back(ref_kf_);
+    seen.insert(ref_kf_);
+  }
+  *best_kf = kfs.empty() ? -1 : kfs.front();
+  for (size_t i = 0; i < kfs.size() && static_cast<int>(kfs.size()) < options_.local_map_keyframes; ++i) {
+    for (int64_t n : map_.BestCovisible(kfs[i], 5)) {
+      if (seen.insert(n).second) kfs.push_back(n);
+      if (static_cast<int>(kfs.size()) >= options_.local_map_keyframes) break;
+    }
+  }
+  std::unordered_set<int64_t> added;
+  for (int64_t kf_id : kfs) {
+    const SlamKeyframe* kf = map_.keyframe(kf_id);
+    for (int64_t pid : kf->point_ids) {
+      if (pid < 0 || !added.insert(pid).second) continue;
+      const MapPoint* mp = map_.point(pid);
+      if (mp == nullptr || mp->bad) continue;
+      out.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+    }
+  }
+  return out;
+}
+
+// Projects `points` through `start`, matches them in the frame within `radius` (times the
+// level scale), and optimises the pose from all matches. With keep_existing, matches the
+// frame already has are kept and only unmatched keypoints can be claimed. Returns inliers.
+int Slam::Impl::MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCopy>& points, double radius,
+                                 const Rigid3d& start, bool keep_existing) {
+  const FrameFeatures& f = frame->features;
+  std::unordered_set<int64_t> already;
+  if (keep_existing) {
+    for (int64_t pid : frame->point_ids) {
+      if (pid >= 0) already.insert(pid);
+    }
+  } else {
+    std::fill(frame->point_ids.begin(), frame->point_ids.end(), kNoPoint);
+  }
+  const Eigen::Vector3d centre = start.Inverse().translation;
+  std::vector<Eigen::Vector2d> predicted;
+  std::vector<int> levels;
+  std::vector<int> which;
+  cv::Mat descriptors;
+  descriptors.reserve(static_cast<int>(points.size()));
+  for (size_t i = 0; i < points.size(); ++i) {
+    const PointCopy& p = points[i];
+    if (already.count(p.id)) continue;
+    Eigen::Vector2d px;
+    if (!ProjectPinhole(K_, start, p.p, &px)) continue;
+    if (px.x() < 0 || px.y() < 0 || px.x() >= f.width || px.y() >= f.height) continue;
+    const Eigen::Vector3d ray = p.p - centre;
+    const double dist = ray.norm();
+    if (p.max_distance > 0 && (dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance)) continue;
+    if (ray.dot(p.view_direction) < 0.5 * dist) continue;  // seen from more than 60 deg away
+    if (p.descriptor.empty()) continue;
+    predicted.push_back(px);
+    levels.push_back(PredictLevel(dist, p.max_distance, f));
+    which.push_back(static_cast<int>(i));
+    descriptors.push_back(p.descriptor);
+  }
+  if (!predicted.empty()) {
+    const std::vector<int> found = MatchByProjection(predicted, levels, descriptors, f, radius, options_.match);
+    for (size_t q = 0; q < found.size(); ++q) {
+      const int kp = found[q];
+      if (kp < 0) continue;
+      if (keep_existing && frame->point_ids[kp] >= 0) continue;
+      frame->point_ids[kp] = points[which[q]].id;
+    }
+  }
+  // Pose from all matches.
+  std::unordered_map<int64_t, const PointCopy*> by_id;
+  for (const PointCopy& p : points) by_id[p.id] = &p;
+  std::vector<PoseObservation> obs;
+  std::vector<int> obs_kp;
+  for (size_t k = 0; k < frame->point_ids.size(); ++k) {
+    const int64_t pid = frame->point_ids[k];
+    if (pid < 0) continue;
+    auto it = by_id.find(pid);
+    if (it == by_id.end()) {
+      frame->point_ids[k] = kNoPoint;
+      continue;
+    }
+    const cv::KeyPoint& kp = f.keypoints[k];
+    obs.push_back({it->second->p, Eigen::Vector2d(kp.pt.x, kp.pt.y), f.level_scale[kp.octave]});
+    obs_kp.push_back(static_cast<int>(k));
+  }
+  Rigid3d pose = start;
+  std::vector<bool> inliers;
+  const int n = OptimizePose(K_, obs, options_.pose_opt, &pose, &inliers);
+  if (n < 3) return 0;
+  frame->cam_from_world = pose;
+  for (size_t i = 0; i < obs_kp.size(); ++i) {
+    if (!inliers[i]) frame->point_ids[obs_kp[i]] = kNoPoint;
+  }
+  return n;
+}
+
+bool Slam::Impl::TrackFrame(WorkingFrame* frame) {
+  // 1. Motion model: the last frame's points through the predicted pose; wider if that fails.
+  std::vector<PointCopy> last_points;
+  if (have_last_) {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    for (int64_t pid : last_frame_.point_ids) {
+      if (pid < 0) continue;
+      const MapPoint* mp = map_.point(pid);
+      if (mp == nullptr || mp->bad) continue;
+      last_points.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+    }
+  }
+  const int min_first = std::max(10, options_.min_tracked_inliers / 2);
+  int inliers = 0;
+  bool ok = false;
+  if (have_last_ && !last_points.empty()) {
+    const Rigid3d predicted = have_velocity_ ? velocity_ * last_frame_.cam_from_world : last_frame_.cam_from_world;
+    inliers = MatchAndOptimise(frame, last_points, options_.track_radius_px, predicted, false);
+    ok = inliers >= min_first;
+    if (!ok) {
+      inliers = MatchAndOptimise(frame, last_points, options_.track_wide_radius_px, predicted, false);
+      ok = inliers >= min_first;
+    }
+    if (!ok && have_velocity_) {
+      inliers = MatchAndOptimise(frame, last_points, options_.track_wide_radius_px, last_frame_.cam_from_world, false);
+      ok = inliers >= min_first;
+    }
+  }
+  if (!ok) {
+    // 2. Recovery against the recent keyframes, then relocalisation against more of them.
+    std::vector<int64_t> recent;
+    {
+      std::lock_guard<std::mutex> lock(map_.mutex());
+      std::vector<int64_t> ids = map_.KeyframesOfMap(map_id_);
+      for (auto it = ids.rbegin(); it != ids.rend() && recent.size() < 3; ++it) recent.push_back(*it);
+    }
+    ok = Relocalise(frame, recent);
+    if (!ok) ok = Relocalise(frame, RelocalisationCandidates(*frame));
+    if (!ok) return false;
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.relocalisations;
+  }
+  // 3. The local map through the first pose.
+  int64_t best_kf = -1;
+  const std::vector<PointCopy> local = LocalMapPoints(*frame, &best_kf);
+  inliers = MatchAndOptimise(frame, local, options_.refine_radius_px, frame->cam_from_world, true);
+  if (inliers < options_.min_tracked_inliers) return false;
+  if (best_kf >= 0) ref_kf_ = best_kf;
+  // Visibility counters for point culling.
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    for (int64_t pid : frame->point_ids) {
+      if (pid < 0) continue;
+      if (MapPoint* mp = map_.point(pid)) {
+        ++mp->visible;
+        ++mp->found;
+      }
+    }
+  }
+  if (NeedKeyframe(*frame, inliers)) {
+    // Aerial video sees new ground all the time: the next frames need the points the mapper
+    // triangulates from the previous keyframe. In replay the tracker waits for them rather
+    // than run ahead into an empty map (live mode with frame dropping: wave 2).
+    WaitForMapper(options_.max_keyframes_in_mapping - 1);
+    MakeKeyframe(*frame);
+  }
+  return true;
+}
+
+std::vector<int64_t> Slam::Impl::RelocalisationCandidates(const WorkingFrame& frame) {
+  std::vector<int64_t> out;
+  PositionPredictor predictor;
+  {
+    std::lock_guard<std::mutex> lock(hooks_mutex_);
+    predictor = predictor_;
+  }
+  std::lock_guard<std::mutex> lock(map_.mutex());
+  std::vector<int64_t> ids = map_.KeyframesOfMap(map_id_);
+  Eigen::Vector3d p;
+  if (predictor && predictor(map_id_, frame.t_ns, &p)) {
+    // Nearest keyframes to where GPS says the camera is.
+    std::sort(ids.begin(), ids.end(), [&](int64_t a, int64_t b) {
+      const double da = (map_.keyframe(a)->Centre() - p).squaredNorm();
+      const double db = (map_.keyframe(b)->Centre() - p).squaredNorm();
+      return da != db ? da < db : a > b;
+    });
+  } else {
+    std::reverse(ids.begin(), ids.end());  // the most recent first
+  }
+  for (int64_t id : ids) {
+    if (static_cast<int>(out.size()) >= options_.relocalisation_candidates) break;
+    out.push_back(id);
+  }
+  return out;
+}
+
+bool Slam::Impl::Relocalise(WorkingFrame* frame, const std::vector<int64_t>& candidates) {
+  const FrameFeatures& f = frame->features;
+  if (f.keypoints.size() < 20) return false;
+  cv::Mat K = (cv::Mat_<double>(3, 3) << K_.fx, 0, K_.cx, 0, K_.fy, K_.cy, 0, 0, 1);
+  MatchOptions mo = options_.match;
+  mo.ratio = std::min(mo.ratio, 0.8);
+  for (int64_t kf_id : candidates) {
+    std::vector<PointCopy> points;
+    cv::Mat descriptors;
+    {
+      std::lock_guard<std::mutex> lock(map_.mutex());
+      const SlamKeyframe* kf = map_.keyframe(kf_id);
+      if (kf == nullptr || kf->bad) continue;
+      for (size_t k = 0; k < kf->point_ids.size(); ++k) {
+        const MapPoint* mp = kf->point_ids[k] >= 0 ? map_.point(kf->point_ids[k]) : nullptr;
+        if (mp == nullptr || mp->bad) continue;
+        points.push_back({mp->id, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+        descriptors.push_back(kf->features.descriptors.row(static_cast<int>(k)));
+      }
+    }
+    if (points.size() < 20) continue;
+    const std::vector<std::pair<int, int>> matches = MatchBruteForce(descriptors, f.descriptors, mo);
+    if (static_cast<int>(matches.size()) < options_.relocalisation_min_inliers / 2) continue;
+    std::vector<cv::Point3d> object;
+    std::vector<cv::Point2d> image;
+    for (const auto& [a, b] : matches) {
+      object.emplace_back(points[a].p.x(), points[a].p.y(), points[a].p.z());
+      image.emplace_back(f.keypoints[b].pt.x, f.keypoints[b].pt.y);
+    }
+    cv::Mat rvec, tvec;
+    std::vector<int> pnp_inliers;
+    cv::setRNGSeed(static_cast<int>(kf_id) + 17);  // deterministic RANSAC
+    if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, 200, 4.0f, 0.99, pnp_inliers,
+                            cv::SOLVEPNP_EPNP) ||
+        static_cast<int>(pnp_inliers.size()) < options_.relocalisation_min_inliers / 2) {
+      continue;
+    }
+    cv::Mat R;
+    cv::Rodrigues(rvec, R);
+    Eigen::Matrix3d Re;
+    cv::cv2eigen(R, Re);
+    Rigid3d pose(Eigen::Quaterniond(Re).normalized(), Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
+    std::fill(frame->point_ids.begin(), frame->point_ids.end(), kNoPoint);
+    for (int i : pnp_inliers) frame->point_ids[matches[i].second] = points[matches[i].first].id;
+    // Refine with the keyframe's points by projection.
+    int n = MatchAndOptimise(frame, points, options_.refine_radius_px * 2, pose, true);
+    if (n < options_.relocalisation_min_inliers) continue;
+    VLOG(1) << "relocalised frame " << frame->index << " against keyframe " << kf_id << " (" << n << " inliers)";
+    ref_kf_ = kf_id;
+    return true;
+  }
+  return false;
+}
+
+bool Slam::Impl::NeedKeyframe(const WorkingFrame& frame, int inliers) {
+  int ref_tracked = 0;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    const int nkf = static_cast<int>(map_.KeyframesOfMap(map_id_).size());
+    ref_tracked = map_.TrackedPoints(ref_kf_, nkf <= 2 ? 2 : 3);
+  }
+  const double dt = static_cast<double>(frame.t_ns - last_kf_t_) * 1e-9;
+  const bool old = std::abs(dt) >= options_.keyframe_max_interval_s;
+  const bool few = inliers < options_.keyframe_tracked_ratio * ref_tracked;
+  const bool weak = inliers < 3 * options_.min_tracked_inliers;
+  return old || few || weak;
+}
+
+void Slam::Impl::MakeKeyframe(const WorkingFrame& frame) {
+  int64_t id = 0;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    auto kf = std::make_unique<SlamKeyframe>();
+    kf->id = map_.NewKeyframeId();
+    kf->map_id = map_id_;
+    kf->frame_index = frame.index;
+    kf->t_ns = frame.t_ns;
+    kf->cam_from_world = frame.cam_from_world;
+    kf->features = frame.features;
+    kf->point_ids.assign(frame.features.keypoints.size(), kNoPoint);
+    kf->image = frame.image;
+    id = kf->id;
+    map_.AddKeyframe(std::move(kf));
+    for (size_t k = 0; k < frame.point_ids.size(); ++k) {
+      const int64_t pid = frame.point_ids[k];
+      if (pid < 0) continue;
+      const MapPoint* mp = map_.point(pid);
+      if (mp == nullptr || mp->bad) continue;
+      map_.AddObservation(id, static_cast<int>(k), pid);
+    }
+  }
+  last_kf_ = id;
+  last_kf_t_ = frame.t_ns;
+  ref_kf_ = id;
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.keyframes;
+  }
+  if (options_.deterministic) {
+    ProcessKeyframe(id);
+  } else {
+    {
+      std::lock_guard<std::mutex> lock(idle_mutex_);
+      ++keyframes_pending_;
+    }
+    keyframe_queue_.Push(id);  // back-pressure: replay never drops a keyframe
+  }
+}
+
+void Slam::Impl::RecordFramePose(const WorkingFrame& frame) {
+  Rigid3d ref_cfw;
+  int64_t ref = ref_kf_ >= 0 ? ref_kf_ : last_kf_;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    const SlamKeyframe* kf = map_.keyframe(ref);
+    if (kf == nullptr) return;
+    ref_cfw = kf->cam_from_world;
+  }
+  std::lock_guard<std::mutex> lock(frame_poses_mutex_);
+  frame_poses_.push_back({map_id_, frame.t_ns, ref, frame.cam_from_world * ref_cfw.Inverse()});
+}
+
+}  // namespace orthofuse
