@@ -8,6 +8,7 @@
 
 #include "core/camera_io.h"
 #include "core/image_metadata.h"
+#include "core/median.h"
 #include "core/npu_dataset.h"
 #include "gps_sync/geodesy.h"
 #include "gps_sync/gps_log.h"
@@ -26,11 +27,6 @@ std::string Format(const char* fmt, double a, double b = 0, double c = 0, double
   char buf[256];
   std::snprintf(buf, sizeof(buf), fmt, a, b, c, d);
   return buf;
-}
-
-double Median(std::vector<double> v) {
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
 }
 
 // "lat a .. b, lon c .. d (W x H m), UTM zone 49N (EPSG:32649)" for a set of positions.

@@ -22,6 +22,7 @@
 #include "core/camera_io.h"
 #include "core/config.h"
 #include "core/frame_source.h"
+#include "core/median.h"
 #include "core/npu_dataset.h"
 #include "core/trajectory_eval.h"
 
@@ -99,12 +100,6 @@ bool PairShift(const OrthoPatch& a, const OrthoPatch& b, double* shift_px) {
   const cv::Point2d d = MaskedPhaseShift(ga, gb, mask, 512, &response);
   *shift_px = std::hypot(d.x, d.y);
   return response > 0.02;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
 }
 
 }  // namespace

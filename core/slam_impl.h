@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/median.h"
 #include "core/bounded_queue.h"
 #include "core/slam_map.h"
 #include "core/slam_system.h"
@@ -22,13 +23,6 @@ namespace orthofuse {
 namespace slam_internal {
 
 constexpr int kNoPoint = -1;
-
-inline double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
-}
 
 // A frame as the tracker sees it.
 struct WorkingFrame {
@@ -61,7 +55,6 @@ inline int PredictLevel(double distance, double max_distance, const FrameFeature
 }  // namespace slam_internal
 
 using slam_internal::kNoPoint;
-using slam_internal::Median;
 using slam_internal::PointCopy;
 using slam_internal::PredictLevel;
 using slam_internal::WorkingFrame;

@@ -14,6 +14,8 @@
 #include <memory>
 #include <stdexcept>
 
+#include "core/median.h"
+
 namespace orthofuse {
 namespace {
 
@@ -80,13 +82,6 @@ struct FixCost {
   Eigen::Vector3d p_;
   Eigen::Vector3d inv_sigma_;
 };
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(mid), v.end());
-  return v[mid];
-}
 
 // Umeyama with inlier gating: refit on the points within max(gate, 3 robust sigmas), three
 // times. *score = mean of min(r, gate)^2 over all points (truncated quadratic, comparable
