@@ -132,7 +132,7 @@ class Backend {
       LOG(INFO) << "georeference v" << sync_->published().version << ": " << sync_->published().BriefReport();
     }
     if (m.kind == KeyframeMessage::Kind::kNew) ++new_keyframes_;
-    Apply(m.kind == KeyframeMessage::Kind::kUpdate ? m.id : -1, published);
+    Apply(m.kind == KeyframeMessage::Kind::kUpdate ? m.id : -1);
   }
 
   // Final georeference and a last pass over every keyframe.
@@ -141,7 +141,7 @@ class Backend {
       std::lock_guard<std::mutex> lock(sync_mutex_);
       sync_->Update(/*force=*/true);
     }
-    Apply(-1, /*republish=*/true, /*final_pass=*/true);
+    Apply(-1, /*final_pass=*/true);
     if (session_) session_->Flush();
   }
 
@@ -191,9 +191,9 @@ class Backend {
     bool points_in_ground = false;
   };
 
-  // Brings the mosaic up to date: `updated` is a keyframe BA moved; with `republish` (a new
-  // georeference) every keyframe is re-posed and the ground model rebuilt.
-  void Apply(int64_t updated, bool republish, bool final_pass = false) {
+  // Brings the mosaic up to date: `updated` is a keyframe BA moved (or -1); with
+  // `final_pass` every keyframe is re-posed at the final georeference.
+  void Apply(int64_t updated, bool final_pass = false) {
     std::map<int, Sim3d> sims;
     bool well_posed = false;
     {
@@ -231,7 +231,6 @@ class Backend {
         break;
       }
     }
-    (void)republish;
     if (!session_) {
       RebuildGround(sims);
       StartSession(sims);
