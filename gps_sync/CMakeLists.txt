@@ -16,6 +16,7 @@ orthofuse_add_library(
     srt_reader.cc
     sync_json.cc
     time_sync.cc
+    time_sync_estimate.cc
   PUBLIC_LINK
     orthofuse_core
     GeographicLib::GeographicLib
