@@ -383,6 +383,12 @@ int DescriptorDistance(const cv::Mat& a, const cv::Mat& b) {
   return HammingDistance32(a.ptr<uchar>(0), b.ptr<uchar>(0));
 }
 
+// Debian's x86-64 baseline has no POPCNT instruction, so __builtin_popcountll would call
+// libgcc's bit-twiddling routine (it was 30 % of the photo aligner's time); a popcnt clone is
+// picked at load time on CPUs that have it.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("popcnt", "default")))
+#endif
 int HammingDistance32(const uchar* a, const uchar* b) {
   int dist = 0;
   for (int i = 0; i < 32; i += 8) {
