@@ -17,6 +17,7 @@ orthofuse_add_library(
     npu_dataset.cc
     orb_extractor.cc
     photo_folder_source.cc
+    position_prior.cc
     rigid3.cc
     sim3.cc
     local_mapper.cc

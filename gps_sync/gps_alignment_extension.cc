@@ -11,39 +11,9 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "core/position_prior.h"
+
 namespace orthofuse {
-namespace {
-
-// r = L^-1 (s R_vg c + t_vg - p), c = -(R^T t) from cam_from_world (q in Eigen x y z w order).
-struct GpsPoseCost {
-  GpsPoseCost(const Sim3d& enu_from_local, const Eigen::Vector3d& p_in_enu,
-              const Eigen::Matrix3d& sqrt_information)
-      : sim_(enu_from_local), p_(p_in_enu), sqrt_info_(sqrt_information) {}
-
-  template <typename T>
-  bool operator()(const T* q, const T* t, T* r) const {
-    const Eigen::Map<const Eigen::Quaternion<T>> cam_from_world(q);
-    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> translation(t);
-    const Eigen::Matrix<T, 3, 1> c_local = -(cam_from_world.conjugate() * translation);
-    const Eigen::Matrix<T, 3, 1> c_enu =
-        T(sim_.scale) * (sim_.rotation.cast<T>() * c_local) + sim_.translation.cast<T>();
-    const Eigen::Matrix<T, 3, 1> e = c_enu - p_.cast<T>();
-    Eigen::Map<Eigen::Matrix<T, 3, 1>> residual(r);
-    residual = sqrt_info_.cast<T>() * e;
-    return true;
-  }
-
-  Sim3d sim_;
-  Eigen::Vector3d p_;
-  Eigen::Matrix3d sqrt_info_;
-};
-
-Eigen::Vector3d CentreInLocal(const BaPoseBlock& b) {
-  const Eigen::Quaterniond q(b.q[3], b.q[0], b.q[1], b.q[2]);
-  return -(q.normalized().conjugate() * Eigen::Vector3d(b.t[0], b.t[1], b.t[2]));
-}
-
-}  // namespace
 
 bool GpsAlignmentOptions::Check(std::string* reason) const {
   if (!(std::isfinite(huber_threshold) && huber_threshold > 0.0)) {
@@ -122,7 +92,7 @@ void GpsAlignmentExtension::AddResiduals(const std::map<int64_t, BaPoseBlock*>& 
     const auto term = terms_.find(id);
     if (term == terms_.end() || block == nullptr) continue;
     if (loss == nullptr) loss = new ceres::HuberLoss(options_.huber_threshold);  // problem owns
-    auto* cost = new ceres::AutoDiffCostFunction<GpsPoseCost, 3, 4, 3>(new GpsPoseCost(
+    auto* cost = new ceres::AutoDiffCostFunction<CameraCentreCost, 3, 4, 3>(new CameraCentreCost(
         term->second.enu_from_local, term->second.p_in_enu, term->second.sqrt_information));
     problem->AddResidualBlock(cost, loss, block->q, block->t);
     ids.push_back(id);
@@ -139,7 +109,7 @@ void GpsAlignmentExtension::OnSolved(const std::map<int64_t, BaPoseBlock*>& pose
   for (const auto& [id, block] : poses) {
     const auto term = terms_.find(id);
     if (term == terms_.end() || block == nullptr) continue;
-    sum_sq += (term->second.enu_from_local * CentreInLocal(*block) - term->second.p_in_enu)
+    sum_sq += (term->second.enu_from_local * CameraCentreOf(*block) - term->second.p_in_enu)
                   .squaredNorm();
     ++n;
   }
