@@ -13,7 +13,6 @@
 #include <map>
 #include <mutex>
 #include <optional>
-#include <set>
 #include <thread>
 
 #include "app/input_summary.h"
@@ -63,11 +62,15 @@ GpsLog PickGpsLog(const RunArgs& args, const InputSummary& summary, const AppCon
 
 // The back end: everything downstream of the SLAM, on its own thread. Keyframes wait (in
 // memory) until the first georeference is published; from then on each new keyframe is
-// blended at once and each moved one is re-blended when its footprint moves.
+// blended at once (the live view), and re-blended when it has settled: local BA moves a
+// keyframe on every new keyframe while it is in the BA window, so its new pose (and its map
+// points, for the ground model) are taken once it has not moved for kSettleKeyframes new
+// keyframes. A new georeference re-poses every keyframe at once.
 class Backend {
  public:
   static constexpr double kReposePx = 3.0;
   static constexpr int64_t kUpdateBatch = 10;
+  static constexpr int64_t kSettleKeyframes = 5;
 
   Backend(const RunArgs& args, const AppConfig& config, const Camera& camera, std::vector<GpsFix> fixes,
           const LocalEnu& enu, int epsg, bool known_t_vg)
@@ -100,6 +103,12 @@ class Backend {
   }
 
   void Handle(const KeyframeMessage& m) {
+    const auto start = Clock::now();
+    HandleMessage(m);
+    busy_s_ += Seconds(start, Clock::now());
+  }
+
+  void HandleMessage(const KeyframeMessage& m) {
     KeptKeyframe& k = keyframes_[m.id];
     if (m.kind == KeyframeMessage::Kind::kNew) {
       k.image = m.image;
@@ -131,18 +140,22 @@ class Backend {
       std::lock_guard<std::mutex> lock(sync_mutex_);
       LOG(INFO) << "georeference v" << sync_->published().version << ": " << sync_->published().BriefReport();
     }
-    if (m.kind == KeyframeMessage::Kind::kNew) ++new_keyframes_;
-    Apply(m.kind == KeyframeMessage::Kind::kUpdate ? m.id : -1);
+    const bool is_new = m.kind == KeyframeMessage::Kind::kNew;
+    if (is_new) ++new_keyframes_;
+    last_moved_[m.id] = new_keyframes_;
+    Apply(is_new);
   }
 
   // Final georeference and a last pass over every keyframe.
   void Finish() {
+    const auto start = Clock::now();
     {
       std::lock_guard<std::mutex> lock(sync_mutex_);
       sync_->Update(/*force=*/true);
     }
-    Apply(-1, /*final_pass=*/true);
+    Apply(/*new_keyframe=*/false, /*final_pass=*/true);
     if (session_) session_->Flush();
+    final_s_ = Seconds(start, Clock::now());
   }
 
   void WriteOutputs(const std::string& out_dir) {
@@ -168,8 +181,10 @@ class Backend {
       s += "mosaic: " + session_->summary().BriefReport() + "\n";
       for (const auto& [why, count] : session_->summary().rejected) s += "  rejected " + std::to_string(count) + "x: " + why + "\n";
     }
-    s += "ground: " + ground_.BriefReport();
-    return s;
+    s += "ground: " + ground_.BriefReport() + "\n";
+    char busy[96];
+    std::snprintf(busy, sizeof(busy), "back end: %.1f s busy during the flight, %.1f s final pass", busy_s_, final_s_);
+    return s + busy;
   }
   int64_t keyframes_in_mosaic() const {
     int64_t n = 0;
@@ -179,7 +194,7 @@ class Backend {
 
  private:
   struct KeptKeyframe {
-    cv::Mat image;
+    cv::Mat image;  // until it is in the mosaic (kept to retry a rejected keyframe)
     TimestampNs t_ns = 0;
     int map_id = 0;
     Rigid3d local;       // world_from_cam, SLAM frame
@@ -191,24 +206,21 @@ class Backend {
     bool points_in_ground = false;
   };
 
-  // Brings the mosaic up to date: `updated` is a keyframe BA moved (or -1); with
-  // `final_pass` every keyframe is re-posed at the final georeference.
-  void Apply(int64_t updated, bool final_pass = false) {
+  // Brings the mosaic up to date after a keyframe message (`new_keyframe`: a new one, else
+  // a BA update); with `final_pass` every keyframe is re-posed at the final georeference.
+  void Apply(bool new_keyframe, bool final_pass = false) {
+    // The mosaic takes each published georeference as it is. TimeSync blends a correction
+    // in over a few keyframes for the SLAM (BA's GPS term, relocalisation); following that
+    // blend here would re-pose every keyframe at every step of it.
     std::map<int, Sim3d> sims;
     bool well_posed = false;
     {
       std::lock_guard<std::mutex> lock(sync_mutex_);
-      for (const auto& [id, k] : keyframes_) {
-        if (!sims.count(k.map_id) && sync_->HasGeoreference(k.map_id)) sims[k.map_id] = sync_->CurrentEnuFromLocal(k.map_id);
-      }
       const Georeference& g = sync_->published();
+      if (g.valid) sims = g.enu_from_local;
       well_posed = g.t_vg_observable || g.t_vg_known;
     }
     if (sims.empty()) return;  // nothing georeferenced yet: keyframes wait
-    // Local BA moves each keyframe several times while it is in the window: its re-blends
-    // are batched, every kUpdateBatch new keyframes (and at every re-pose).
-    if (updated >= 0) pending_updates_.insert(updated);
-    const bool flush_updates = final_pass || (new_keyframes_ % kUpdateBatch == 0 && updated < 0);
     // The mosaic starts once t_vg is pinned down (a first estimate from a straight leg keeps
     // t_vg at its prior and can be metres off), or at the end of the flight whatever it is.
     if (!session_ && !well_posed && !final_pass) return;
@@ -231,20 +243,21 @@ class Backend {
         break;
       }
     }
+    // Every kUpdateBatch new keyframes the settled ones are re-posed and the ground model
+    // takes their (bundle-adjusted) map points.
+    const bool batch = sims_changed || (new_keyframe && new_keyframes_ % kUpdateBatch == 0);
     if (!session_) {
       RebuildGround(sims);
       StartSession(sims);
     } else if (sims_changed) {
-      // Map points moved with the georeference: the ground model is rebuilt from all of them.
-      RebuildGround(sims);
-      session_->SetGroundModel(ground_.Snapshot());
-    } else {
-      AddNewGroundPoints(sims);
+      RebuildGround(sims);  // map points moved with the georeference: rebuilt from all of them
+    } else if (batch) {
+      AddSettledGroundPoints(sims);
     }
     std::vector<std::pair<int64_t, Rigid3d>> moved;
     for (auto& [id, k] : keyframes_) {
       auto s = sims.find(k.map_id);
-      if (s == sims.end() || k.image.empty()) continue;
+      if (s == sims.end() || (k.image.empty() && !k.in_mosaic)) continue;
       const Rigid3d enu_pose = s->second.TransformPose(k.local);
       if (!k.in_mosaic) {
         // A rejected keyframe (e.g. past the view-angle clip) is tried again only under a
@@ -254,25 +267,40 @@ class Backend {
         const KeyframeReport r = session_->AddKeyframe(id, k.image, enu_pose);
         k.in_mosaic = r.status == KeyframeReport::Status::kBlended;
         k.enu = enu_pose;
+        if (k.in_mosaic) k.image.release();  // the session keeps its own copy for re-blends
         if (!k.in_mosaic) VLOG(1) << "keyframe " << id << " not blended: " << r.reason;
         if (k.in_mosaic && ++blended_ % 25 == 0) Progress();
-      } else if ((flush_updates && pending_updates_.count(id)) || (sims_changed && !k.culled) ||
-                 (sims_changed && final_pass)) {
+      } else if ((sims_changed && (!k.culled || final_pass)) || (batch && Settled(id))) {
         moved.push_back({id, enu_pose});
         k.enu = enu_pose;
+        last_moved_.erase(id);
       }
     }
-    if (flush_updates || sims_changed) pending_updates_.clear();
-    if (!moved.empty()) session_->UpdateKeyframes(moved);
+    // One pass: each keyframe is re-blended at most once, at its newest pose on the newest
+    // ground model, and only if its footprint moved.
+    if (batch) {
+      const int n = session_->SetGroundModel(ground_.Snapshot(), moved);
+      VLOG(1) << "run: " << (sims_changed ? "re-pose" : "batch") << " after " << new_keyframes_ << " keyframes: "
+              << moved.size() << " new poses, " << n << " re-blended";
+    }
     if (sims_changed) applied_ = sims;
   }
 
-  // All georeferenced map points, in ENU.
-  std::vector<Eigen::Vector3d> GroundPoints(const std::map<int, Sim3d>& sims, bool only_new) {
+  // True if keyframe `id` came or was moved by BA, and has been left alone since for
+  // kSettleKeyframes new keyframes.
+  bool Settled(int64_t id) const {
+    const auto it = last_moved_.find(id);
+    return it != last_moved_.end() && new_keyframes_ - it->second >= kSettleKeyframes;
+  }
+
+  // Map points in ENU of every keyframe (`all`), or of the settled keyframes whose points are
+  // not in the ground model yet: a keyframe still in the BA window gives its points once
+  // they stop moving.
+  std::vector<Eigen::Vector3d> GroundPoints(const std::map<int, Sim3d>& sims, bool all) {
     std::vector<Eigen::Vector3d> points;
     for (auto& [id, k] : keyframes_) {
       auto s = sims.find(k.map_id);
-      if (s == sims.end() || (only_new && k.points_in_ground)) continue;
+      if (s == sims.end() || (!all && (k.points_in_ground || (last_moved_.count(id) && !Settled(id))))) continue;
       for (const Eigen::Vector3d& p : k.points) points.push_back(s->second * p);
       k.points_in_ground = true;
     }
@@ -282,8 +310,7 @@ class Backend {
   // A robust plane through every georeferenced map point (the fallback) and the coarse
   // height grid over it.
   void RebuildGround(const std::map<int, Sim3d>& sims) {
-    for (auto& [id, k] : keyframes_) k.points_in_ground = false;
-    const std::vector<Eigen::Vector3d> points = GroundPoints(sims, false);
+    const std::vector<Eigen::Vector3d> points = GroundPoints(sims, true);
     GroundPlane plane;  // z = 0 at the ENU origin (the first fix) when nothing better is known
     PlaneFitOptions plane_options;
     plane_options.inlier_threshold_m = 2.0;
@@ -299,13 +326,10 @@ class Backend {
     ground_.AddPoints(points);
   }
 
-  // Adds the map points of keyframes not yet in the ground model; every 25 additions the
-  // session gets the new model (it re-blends where it moved a footprint).
-  void AddNewGroundPoints(const std::map<int, Sim3d>& sims) {
-    const std::vector<Eigen::Vector3d> points = GroundPoints(sims, true);
-    if (points.empty()) return;
-    ground_.AddPoints(points);
-    if (++ground_updates_ % 25 == 0) session_->SetGroundModel(ground_.Snapshot());
+  // Adds the map points of settled keyframes not yet in the ground model.
+  void AddSettledGroundPoints(const std::map<int, Sim3d>& sims) {
+    const std::vector<Eigen::Vector3d> points = GroundPoints(sims, false);
+    if (!points.empty()) ground_.AddPoints(points);
   }
 
   void StartSession(const std::map<int, Sim3d>& sims) {
@@ -354,10 +378,11 @@ class Backend {
   std::map<int, Sim3d> applied_;
   std::unique_ptr<MosaicSession> session_;
   HeightGrid ground_;
-  int64_t ground_updates_ = 0;
   int64_t blended_ = 0;
+  double busy_s_ = 0;   // in Handle()
+  double final_s_ = 0;  // in Finish()
   int64_t new_keyframes_ = 0;
-  std::set<int64_t> pending_updates_;  // keyframes BA moved since the last batch
+  std::map<int64_t, int64_t> last_moved_;  // keyframe new or moved by BA → new_keyframes_ then (until settled)
 };
 
 }  // namespace

@@ -291,11 +291,15 @@ bool MosaicSession::RemoveKeyframe(int64_t id) {
   return true;
 }
 
-int MosaicSession::SetGroundModel(const HeightGrid& ground) {
+int MosaicSession::SetGroundModel(const HeightGrid& ground, const std::vector<std::pair<int64_t, Rigid3d>>& poses) {
   std::unique_ptr<Orthorectifier> old = std::move(ortho_);
   ground_ = ground.Snapshot();
   ortho_ = std::make_unique<Orthorectifier>(camera_, enu_, *map_, pixels_, ground_, options_.ortho);
   if (!options_.enable_reblend) return 0;
+  for (const auto& [id, pose] : poses) {
+    const auto it = kept_.find(id);
+    if (it != kept_.end()) it->second.latest_pose = pose;
+  }
   std::vector<int64_t> ids;
   for (const auto& entry : kept_) ids.push_back(entry.first);
   std::sort(ids.begin(), ids.end());  // deterministic order
@@ -305,6 +309,7 @@ int MosaicSession::SetGroundModel(const HeightGrid& ground) {
     const double shift = MaxShiftPx(old->FootprintSamples(kept.blended_pose, kFootprintSamples),
                                     ortho_->FootprintSamples(kept.latest_pose, kFootprintSamples));
     if (shift < options_.reblend_threshold_px) continue;
+    VLOG(2) << "MosaicSession: keyframe " << id << " moved " << shift << " px under the new ground model";
     Reblend(id, kept.latest_pose);
     ++reblended;
   }

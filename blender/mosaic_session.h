@@ -164,9 +164,12 @@ class MosaicSession {
 
   // Replaces the ground model (e.g. a newer HeightGrid snapshot, or one from a DEM) and
   // re-blends every kept keyframe whose footprint samples move by reblend_threshold_px or
-  // more under the new model; writes their tiles. Returns the number re-blended. Without
-  // enable_reblend only later keyframes use the new model.
-  int SetGroundModel(const HeightGrid& ground);
+  // more under the new model; writes their tiles. `poses` (optional) are new poses for some
+  // keyframes, taken in the same pass: each keyframe is compared (blended pose on the old
+  // model → newest pose on the new one) and re-blended at most once, which is what a new
+  // georeference (every pose and the ground move together) needs. Returns the number
+  // re-blended. Without enable_reblend only later keyframes use the new model.
+  int SetGroundModel(const HeightGrid& ground, const std::vector<std::pair<int64_t, Rigid3d>>& poses = {});
 
   // Writes every pending tile and refreshes mosaic.vrt; returns the tiles written. Listeners
   // fire once per tile, after its file is in place.
