@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -12,6 +13,7 @@
 #include "app/run_command.h"
 #include "core/trajectory_eval.h"
 #include "gps_sync/geodesy.h"
+#include "gps_sync/gps_log.h"
 #include "tests/testing.h"
 
 namespace orthofuse {
@@ -80,6 +82,42 @@ TEST(Run, RecoversTheClockOffsetAndGeoreferencesTheMosaic) {
   EXPECT_LT(e.horizontal_error_m.rmse, 2.0);
   EXPECT_LT(e.vertical_error_m.rmse, 3.0);
   EXPECT_LT(e.rotation_error_deg.rmse, 3.0);
+}
+
+// Brighton Beach: 18 DJI photos with EXIF GPS and gimbal attitude (real data). The photo
+// aligner ties them, t_vg is known (0), and every photo lands in a georeferenced mosaic.
+TEST(Run, MapsTheBrightonBeachPhotoGridGeoreferenced) {
+  ORTHOFUSE_REQUIRE_DATA(data);
+  const std::string images = data + "/brighton-beach/images";
+  const std::string out = testing::MakeTempDir("run_brighton");
+  RunArgs args;
+  args.input = images;
+  args.out_dir = out;
+  args.force = true;
+  ASSERT_EQ(RunRun(args, DefaultAppConfig()), 0);
+  EXPECT_TRUE(fs::exists(out + "/mosaic.vrt"));
+  const std::string sync = ReadAll(out + "/sync.json");
+  EXPECT_NE(sync.find("\"t_vg_known\": true"), std::string::npos);
+  // The aligned camera centres against the photos' own fixes: within the GPS noise.
+  EXPECT_LT(JsonNumber(sync, "residual_rms_m"), 2.0);
+  const GpsLog log = ReadGpsLog(images, GpsReaderOptions());
+  ASSERT_EQ(log.fixes.size(), 18u);
+  std::ifstream csv(out + "/keyframes.csv");
+  std::string line;
+  std::getline(csv, line);  // header
+  int rows = 0;
+  double worst_m = 0;
+  const LocalEnu enu(Geodetic{log.fixes[0].lat_deg, log.fixes[0].lon_deg, log.fixes[0].alt_m});
+  while (std::getline(csv, line)) {
+    double t, lat, lon, alt;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf", &t, &lat, &lon, &alt), 4) << line;
+    const GpsFix& fix = log.fixes[rows];
+    const Eigen::Vector3d d = enu.Forward(Geodetic{lat, lon, alt}) - enu.Forward(Geodetic{fix.lat_deg, fix.lon_deg, fix.alt_m});
+    worst_m = std::max(worst_m, d.head<2>().norm());
+    ++rows;
+  }
+  EXPECT_EQ(rows, 18);
+  EXPECT_LT(worst_m, 5.0);
 }
 
 }  // namespace

@@ -16,6 +16,7 @@ orthofuse_add_library(
     lattice.cc
     npu_dataset.cc
     orb_extractor.cc
+    photo_aligner.cc
     photo_folder_source.cc
     position_prior.cc
     rigid3.cc
@@ -60,6 +61,7 @@ orthofuse_add_test(NAME core/frame_source SRCS frame_source_test.cc LINK orthofu
 orthofuse_add_test(NAME core/orb_extractor SRCS orb_extractor_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/feature_matcher SRCS feature_matcher_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/two_view_initializer SRCS two_view_initializer_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/photo_aligner SRCS photo_aligner_test.cc LINK orthofuse_core)
 
 # Evaluation against simulated ground truth.
 orthofuse_add_test(NAME core/trajectory_eval SRCS trajectory_eval_test.cc LINK orthofuse_core)

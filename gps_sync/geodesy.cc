@@ -197,4 +197,22 @@ std::unique_ptr<MapProjection> MapProjectionFromEpsg(int epsg) {
   }
 }
 
+Eigen::Quaterniond EnuFromCameraDjiGimbal(const Eigen::Vector3d& ypr_deg) {
+  const double d = M_PI / 180.0;
+  const Eigen::Matrix3d ned_from_gimbal = (Eigen::AngleAxisd(ypr_deg.x() * d, Eigen::Vector3d::UnitZ()) *
+                                           Eigen::AngleAxisd(ypr_deg.y() * d, Eigen::Vector3d::UnitY()) *
+                                           Eigen::AngleAxisd(ypr_deg.z() * d, Eigen::Vector3d::UnitX()))
+                                              .toRotationMatrix();
+  // Gimbal axes: x forward (the optical axis), y right, z down. Camera: x right, y down, z forward.
+  Eigen::Matrix3d gimbal_from_cam;
+  gimbal_from_cam << 0, 0, 1,  //
+      1, 0, 0,                 //
+      0, 1, 0;
+  Eigen::Matrix3d enu_from_ned;
+  enu_from_ned << 0, 1, 0,  //
+      1, 0, 0,              //
+      0, 0, -1;
+  return Eigen::Quaterniond(enu_from_ned * ned_from_gimbal * gimbal_from_cam).normalized();
+}
+
 }  // namespace orthofuse

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <GeographicLib/LocalCartesian.hpp>
 
 #include <memory>
@@ -137,5 +138,11 @@ class WebMercatorProjection final : public MapProjection {
 // The projection for a configured EPSG code: UTM/UPS codes as UtmProjection::FromEpsg, or
 // 3857. Throws std::invalid_argument naming the code and the accepted ones otherwise.
 std::unique_ptr<MapProjection> MapProjectionFromEpsg(int epsg);
+
+// The camera's orientation (enu_from_cam; camera x right, y down, z along the optical axis)
+// from a DJI gimbal attitude: yaw clockwise from north, pitch up positive (-90 = nadir), roll
+// right positive, degrees, applied z-y-x in north-east-down. In a local ENU frame near the
+// fix this ignores meridian convergence (< 0.01 degrees per km at mid latitudes).
+Eigen::Quaterniond EnuFromCameraDjiGimbal(const Eigen::Vector3d& yaw_pitch_roll_deg);
 
 }  // namespace orthofuse

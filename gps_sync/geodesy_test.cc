@@ -203,5 +203,28 @@ TEST(Geodesy, WebMercatorAndFactory) {
   EXPECT_THROW(MapProjectionFromEpsg(4326), std::invalid_argument);
 }
 
+TEST(DjiGimbal, NadirLevelAndHeadingsGiveTheExpectedCameraAxes) {
+  auto axes = [](double yaw, double pitch, double roll) {
+    return EnuFromCameraDjiGimbal(Eigen::Vector3d(yaw, pitch, roll)).toRotationMatrix();
+  };
+  // Nadir, heading north: optical axis down, image right east, image down south.
+  Eigen::Matrix3d r = axes(0, -90, 0);
+  EXPECT_TRUE(r.col(2).isApprox(Eigen::Vector3d(0, 0, -1), 1e-12));
+  EXPECT_TRUE(r.col(0).isApprox(Eigen::Vector3d(1, 0, 0), 1e-12));
+  EXPECT_TRUE(r.col(1).isApprox(Eigen::Vector3d(0, -1, 0), 1e-12));
+  // Nadir, heading east (yaw 90, clockwise from north): image top east, image right south.
+  r = axes(90, -90, 0);
+  EXPECT_TRUE(r.col(1).isApprox(Eigen::Vector3d(-1, 0, 0), 1e-12));
+  EXPECT_TRUE(r.col(0).isApprox(Eigen::Vector3d(0, -1, 0), 1e-12));
+  // Level, heading north: looking north, image down is down.
+  r = axes(0, 0, 0);
+  EXPECT_TRUE(r.col(2).isApprox(Eigen::Vector3d(0, 1, 0), 1e-12));
+  EXPECT_TRUE(r.col(1).isApprox(Eigen::Vector3d(0, 0, -1), 1e-12));
+  // Pitched 30 degrees down from level, heading north: the axis dips below the horizon.
+  r = axes(0, -30, 0);
+  EXPECT_NEAR(r.col(2).z(), -0.5, 1e-12);
+  EXPECT_NEAR(r.col(2).y(), std::sqrt(3.0) / 2, 1e-12);
+}
+
 }  // namespace
 }  // namespace orthofuse
