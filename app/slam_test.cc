@@ -129,5 +129,43 @@ TEST_F(SlamOnSimulatedFlight, ABlankedStretchIsLostThenRecovered) {
   EXPECT_LT(e.ate_rmse_m, 1.0);
 }
 
+// Hilly ground (issue 5: no lost track on hilly ground, ATE <= 0.5 % of altitude): a short
+// lane over hills of +-20 m with a 150 m wavelength (the height above the ground under the
+// drone varies between ~80 and ~120 m), 16 s at 10 frames/s.
+TEST(SlamOnHillyFlight, TracksWithinHalfAPercentOfAltitude) {
+  const std::string dir = testing::MakeTempDir("slam_hills");
+  SimulateArgs sim;
+  sim.out_dir = dir;
+  sim.force = true;
+  sim.sets = {"flight.duration_s=16", "flight.lane_length_m=140", "flight.fps=10", "world.margin_m=60",
+              "world.relief=hills", "world.relief_amplitude_m=20", "world.relief_wavelength_m=150",
+              "gps.formats=[csv]"};
+  ASSERT_EQ(RunSimulate(sim), 0);
+  std::vector<TimedPose> truth;
+  for (const TruthPoseRow& row : ReadTruthPosesCsv(dir + "/truth/poses.csv")) truth.push_back(row.pose);
+  SlamOptions options;
+  options.deterministic = true;
+  Slam slam(LoadCameraYaml(dir + "/camera.yaml"), options);
+  std::unique_ptr<FrameSource> source = OpenFrameSource(dir, FrameSourceOptions());
+  Frame frame;
+  while (source->Next(&frame)) {
+    slam.Track(frame);
+    slam.TakeMessages();
+  }
+  slam.Finish();
+  const SlamStats stats = slam.Stats();
+  SCOPED_TRACE(stats.BriefReport());
+  EXPECT_EQ(stats.maps, 1);
+  EXPECT_EQ(stats.relocalisations, 0);
+  EXPECT_LE(stats.frames - stats.frames_tracked, 15);  // only before the map exists
+  std::vector<TimedPose> est;
+  for (const auto& [m, p] : slam.FramePoses()) est.push_back(p);
+  const TrajectoryEval e = EvaluateTrajectory(truth, est, TrajectoryEvalOptions());
+  SCOPED_TRACE(e.BriefReport());
+  ASSERT_TRUE(e.ate_valid);
+  EXPECT_GE(e.keyframes_matched, 145);
+  EXPECT_LT(e.ate_rmse_m, 0.5);  // 0.5 % of 100 m
+}
+
 }  // namespace
 }  // namespace orthofuse

@@ -75,12 +75,23 @@ void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
       if (pid >= 0) map_.UpdatePointGeometry(pid);
     }
   }
+  auto since_ms = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+  };
   CullRecentPoints(kf_id);
+  auto t = std::chrono::steady_clock::now();
   const int created = TriangulateNewPoints(kf_id);
+  const double triangulate_ms = since_ms(t);
+  t = std::chrono::steady_clock::now();
   const int fused = FuseWithNeighbours(kf_id);
+  const double fuse_ms = since_ms(t);
+  t = std::chrono::steady_clock::now();
   const std::vector<int64_t> moved = LocalBundleAdjustment(kf_id);
+  const double ba_ms = since_ms(t);
+  t = std::chrono::steady_clock::now();
   std::vector<int64_t> culled;
   if (options_.cull_keyframes) culled = CullKeyframes(kf_id);
+  const double cull_ms = since_ms(t);
   std::vector<KeyframeMessage> out;
   {
     std::lock_guard<std::mutex> lock(map_.mutex());
@@ -92,14 +103,14 @@ void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
     }
     for (int64_t id : culled) out.push_back(MessageFor(*map_.keyframe(id), KeyframeMessage::Kind::kCulled));
     std::lock_guard<std::mutex> slock(stats_mutex_);
-    stats_.points = 0;
-    for (const auto& [pid, mp] : map_.points()) stats_.points += mp->bad ? 0 : 1;
+    stats_.points = map_.num_good_points();
     stats_.keyframes_culled += static_cast<int64_t>(culled.size());
   }
   Emit(std::move(out));
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   VLOG(1) << "keyframe " << kf_id << ": +" << created << " points, " << fused << " fused, " << moved.size()
-          << " moved, " << culled.size() << " culled, " << ms << " ms";
+          << " moved, " << culled.size() << " culled, " << ms << " ms (triangulation " << triangulate_ms
+          << ", fusion " << fuse_ms << ", BA " << ba_ms << ", keyframe culling " << cull_ms << ")";
   std::lock_guard<std::mutex> lock(stats_mutex_);
   mapping_ms_.push_back(ms);
 }
@@ -176,6 +187,9 @@ int Slam::Impl::TriangulateNewPoints(int64_t kf_id) {
       int kp1;
       int dist;
     };
+    std::vector<int> seen1(n.f->keypoints.size(), -1);
+    std::vector<int> candidates;
+    int stamp = -1;
     std::vector<int> best_for1(n.f->keypoints.size(), -1);
     std::vector<int> best_dist1(n.f->keypoints.size(), 256);
     for (size_t k = 0; k < cur.f->keypoints.size(); ++k) {
@@ -193,10 +207,32 @@ int Slam::Impl::TriangulateNewPoints(int64_t kf_id) {
       if (half > 400) continue;
       const cv::Mat d0 = cur.f->descriptors.row(static_cast<int>(k));
       int best = -1, best_d = 256, second_d = 256;
-      for (int c : n.f->FeaturesInArea(mid.x(), mid.y(), half, std::max(0, kp.octave - 1), kp.octave + 1)) {
+      // The candidates: within `half` of the segment's middle and 3 level-pixels across it.
+      // Gathered by small discs along the segment (a disc of radius half around the middle
+      // would hold most of the image for a long segment), then visited in index order.
+      const int min_level = std::max(0, kp.octave - 1), max_level = kp.octave + 1;
+      const int top_level = std::min(max_level, static_cast<int>(n.f->level_scale.size()) - 1);
+      const double across_max = 3.0 * n.f->level_scale[std::max(0, top_level)];
+      const double step = 32.0;  // two cells of the keypoint grid
+      const double disc = std::sqrt(0.25 * step * step + across_max * across_max) + 0.5;
+      const int discs = std::max(1, static_cast<int>(std::ceil(2.0 * half / step)));
+      candidates.clear();
+      ++stamp;
+      for (int i = 0; i < discs; ++i) {
+        const Eigen::Vector2d c = mid + dir * (-half + (i + 0.5) * (2.0 * half / discs));
+        for (int q : n.f->FeaturesInArea(c.x(), c.y(), std::max(disc, half / discs + across_max), min_level, max_level)) {
+          if (seen1[q] != stamp) {
+            seen1[q] = stamp;
+            candidates.push_back(q);
+          }
+        }
+      }
+      std::sort(candidates.begin(), candidates.end());
+      for (int c : candidates) {
         if (used1[c]) continue;
         const cv::KeyPoint& kq = n.f->keypoints[c];
         const Eigen::Vector2d q(kq.pt.x, kq.pt.y);
+        if ((q - mid).squaredNorm() > half * half) continue;
         const Eigen::Vector2d off = q - a;
         const double across = std::abs(off.x() * dir.y() - off.y() * dir.x());
         if (across > 3.0 * n.f->level_scale[kq.octave]) continue;

@@ -87,6 +87,7 @@ class Slam::Impl {
   WorkingFrame last_frame_;
   bool have_last_ = false;
   Rigid3d velocity_;  // cam_from_world_now * world_from_cam_last
+  TimestampNs velocity_dt_ns_ = 0;  // the time between the two frames of velocity_
   bool have_velocity_ = false;
   int64_t ref_kf_ = -1;
   int64_t last_kf_ = -1;
@@ -133,6 +134,12 @@ class Slam::Impl {
   bool CreateInitialMap(const WorkingFrame& ref, WorkingFrame* cur,
                         const std::vector<std::pair<int, int>>& matches, const TwoViewResult& result);
   bool TrackFrame(WorkingFrame* frame);
+  // The constant-velocity prediction of `frame`'s pose, scaled to its time since the last
+  // frame (frame lists such as NPU keyframes are irregularly spaced).
+  Rigid3d PredictPose(const WorkingFrame& frame) const;
+  // The map points the last frame matched, plus (when the last frame became a keyframe)
+  // those the mapper has since triangulated or fused into that keyframe.
+  std::vector<PointCopy> LastFramePoints();
   int MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCopy>& points, double radius,
                        const Rigid3d& start, bool keep_existing);
   std::vector<PointCopy> LocalMapPoints(const WorkingFrame& frame, int64_t* best_kf);

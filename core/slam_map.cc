@@ -75,6 +75,7 @@ void SlamMap::ErasePoint(int64_t point_id) {
   MapPoint* mp = point(point_id);
   if (mp == nullptr || mp->bad) return;
   mp->bad = true;
+  bad_points_.push_back(point_id);
   const std::map<int64_t, int> observations = mp->observations;
   for (const auto& [kf_id, kp] : observations) {
     SlamKeyframe* kf = keyframe(kf_id);
@@ -134,13 +135,13 @@ void SlamMap::ReplacePoint(int64_t from, int64_t to) {
 }
 
 void SlamMap::PurgeBadPoints() {
-  for (auto it = points_.begin(); it != points_.end();) {
-    if (it->second->bad) {
-      it = points_.erase(it);
-    } else {
-      ++it;
-    }
+  // Only the points made bad since the last purge (a scan of every point each keyframe
+  // grew with the flight).
+  for (int64_t id : bad_points_) {
+    auto it = points_.find(id);
+    if (it != points_.end() && it->second->bad) points_.erase(it);
   }
+  bad_points_.clear();
 }
 
 void SlamMap::UpdatePointGeometry(int64_t point_id) {

@@ -69,6 +69,8 @@ class SlamMap {
   MapPoint* point(int64_t id);         // nullptr when unknown
   const std::map<int64_t, std::unique_ptr<SlamKeyframe>>& keyframes() const { return keyframes_; }
   const std::map<int64_t, std::unique_ptr<MapPoint>>& points() const { return points_; }
+  // Points not bad (bad ones stay in points() until PurgeBadPoints()).
+  int64_t num_good_points() const { return static_cast<int64_t>(points_.size() - bad_points_.size()); }
 
   // Records that keyframe `kf_id`'s keypoint `kp` observes point `point_id` (both sides) and
   // updates the covisibility of the keyframes seeing it.
@@ -107,6 +109,7 @@ class SlamMap {
   int64_t next_point_id_ = 0;
   std::map<int64_t, std::unique_ptr<SlamKeyframe>> keyframes_;
   std::map<int64_t, std::unique_ptr<MapPoint>> points_;
+  std::vector<int64_t> bad_points_;  // made bad since the last PurgeBadPoints()
 };
 
 }  // namespace orthofuse

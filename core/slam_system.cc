@@ -190,6 +190,7 @@ TrackingState Slam::Impl::Track(const Frame& frame) {
       state_ = TrackingState::kTracking;
       if (have_last_) {
         velocity_ = wf.cam_from_world * last_frame_.cam_from_world.Inverse();
+        velocity_dt_ns_ = wf.t_ns - last_frame_.t_ns;
         have_velocity_ = true;
       }
       RecordFramePose(wf);

@@ -306,36 +306,75 @@ int Slam::Impl::MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCop
   return n;
 }
 
+Rigid3d Slam::Impl::PredictPose(const WorkingFrame& frame) const {
+  if (!have_velocity_) return last_frame_.cam_from_world;
+  const TimestampNs dt = frame.t_ns - last_frame_.t_ns;
+  if (velocity_dt_ns_ <= 0 || dt <= 0 || dt == velocity_dt_ns_) return velocity_ * last_frame_.cam_from_world;
+  // Irregular frame times: the same motion per second, not per frame (bounded: a long gap
+  // is better predicted short than far past the last frame).
+  const double ratio = std::min(4.0, static_cast<double>(dt) / static_cast<double>(velocity_dt_ns_));
+  return Interpolate(Rigid3d::Identity(), velocity_, ratio) * last_frame_.cam_from_world;
+}
+
+std::vector<PointCopy> Slam::Impl::LastFramePoints() {
+  std::vector<PointCopy> out;
+  if (!have_last_) return out;
+  std::lock_guard<std::mutex> lock(map_.mutex());
+  std::unordered_set<int64_t> added;
+  auto add = [&](int64_t pid) {
+    if (pid < 0 || !added.insert(pid).second) return;
+    const MapPoint* mp = map_.point(pid);
+    if (mp == nullptr || mp->bad) return;
+    out.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+  };
+  for (int64_t pid : last_frame_.point_ids) add(pid);
+  const SlamKeyframe* kf = last_kf_ >= 0 ? map_.keyframe(last_kf_) : nullptr;
+  if (kf != nullptr && !kf->bad && kf->frame_index == last_frame_.index && kf->map_id == map_id_) {
+    for (int64_t pid : kf->point_ids) add(pid);
+  }
+  return out;
+}
+
 bool Slam::Impl::TrackFrame(WorkingFrame* frame) {
   // 1. Motion model: the last frame's points through the predicted pose; wider if that fails.
-  std::vector<PointCopy> last_points;
-  if (have_last_) {
-    std::lock_guard<std::mutex> lock(map_.mutex());
-    for (int64_t pid : last_frame_.point_ids) {
-      if (pid < 0) continue;
-      const MapPoint* mp = map_.point(pid);
-      if (mp == nullptr || mp->bad) continue;
-      last_points.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
-    }
-  }
   const int min_first = std::max(10, options_.min_tracked_inliers / 2);
   int inliers = 0;
   bool ok = false;
-  if (have_last_ && !last_points.empty()) {
-    const Rigid3d predicted = have_velocity_ ? velocity_ * last_frame_.cam_from_world : last_frame_.cam_from_world;
-    inliers = MatchAndOptimise(frame, last_points, options_.track_radius_px, predicted, false);
-    ok = inliers >= min_first;
-    if (!ok) {
-      inliers = MatchAndOptimise(frame, last_points, options_.track_wide_radius_px, predicted, false);
-      ok = inliers >= min_first;
+  const Rigid3d predicted = PredictPose(*frame);
+  auto by_motion = [&](const std::vector<PointCopy>& points, const char* what) {
+    if (points.empty()) return false;
+    inliers = MatchAndOptimise(frame, points, options_.track_radius_px, predicted, false);
+    int wide = -1, still = -1;
+    if (inliers < min_first) wide = inliers = MatchAndOptimise(frame, points, options_.track_wide_radius_px, predicted, false);
+    if (inliers < min_first && have_velocity_) {
+      still = inliers = MatchAndOptimise(frame, points, options_.track_wide_radius_px, last_frame_.cam_from_world, false);
     }
-    if (!ok && have_velocity_) {
-      inliers = MatchAndOptimise(frame, last_points, options_.track_wide_radius_px, last_frame_.cam_from_world, false);
-      ok = inliers >= min_first;
+    VLOG(2) << "frame " << frame->index << ": " << what << " " << points.size() << " points, " << inliers
+            << " inliers (wide " << wide << ", from the last pose " << still << ")";
+    return inliers >= min_first;
+  };
+  if (have_last_) {
+    ok = by_motion(LastFramePoints(), "last frame");
+    bool mapper_busy = false;
+    if (!ok && !options_.deterministic) {
+      std::lock_guard<std::mutex> lock(idle_mutex_);
+      mapper_busy = keyframes_pending_ > 0;
+    }
+    if (mapper_busy) {
+      // The last keyframe is still in local mapping: its new points are what this frame
+      // needs when the drone moves far per frame (deterministic mode has them already).
+      WaitForMapper(0);
+      ok = by_motion(LastFramePoints(), "last frame after mapping");
+    }
+    if (!ok) {
+      // The local map around the last frame (more points than it matched itself).
+      int64_t unused = -1;
+      ok = by_motion(LocalMapPoints(last_frame_, &unused), "local map");
     }
   }
   if (!ok) {
     // 2. Recovery against the recent keyframes, then relocalisation against more of them.
+    VLOG(1) << "frame " << frame->index << ": the motion model failed (" << inliers << " inliers), recovering";
     std::vector<int64_t> recent;
     {
       std::lock_guard<std::mutex> lock(map_.mutex());

@@ -208,7 +208,14 @@ struct Hypothesis {
   std::vector<int> point_match;      // good and with parallax: triangulated points
   std::vector<Eigen::Vector3d> points;
   double median_parallax_deg = 0;    // over the good points
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // homography only: the plane's normal in view 0
 };
+
+double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const double n = a.norm() * b.norm();
+  if (!(n > 0)) return 180.0;
+  return std::acos(std::clamp(a.dot(b) / n, -1.0, 1.0)) * 180.0 / M_PI;
+}
 
 void CheckMotion(const Eigen::Matrix3d& K, const Points& p0, const Points& p1, const std::vector<int>& inliers,
                  double max_reproj_px, Hypothesis* h) {
@@ -274,6 +281,19 @@ bool SelectMotion(std::vector<Hypothesis>& hyps, int num_inliers, const TwoViewO
     *why_not = Format(homography ? "ambiguous homography decomposition: %.0f vs %.0f points"
                                  : "ambiguous essential decomposition: %.0f vs %.0f points",
                       best.num_good, second);
+    if (homography && hyps.size() > 1) {
+      // How far apart the two tied motions are (phantom3-village's reversed start, a climb:
+      // 1-4.5 deg and 5-26 deg, both normals within 21 deg of the axis). Picking the normal
+      // nearer the axis there initialised 24 frames earlier but lost track 30 frames later,
+      // so the tie is still refused.
+      const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
+      const double rotation_deg =
+          Eigen::AngleAxisd(Eigen::Quaterniond(hyps[0].R.transpose() * hyps[1].R)).angle() * 180 / M_PI;
+      *why_not += Format(" (rotations %.2f deg apart, translations %.1f deg", rotation_deg, AngleDeg(hyps[0].t, hyps[1].t));
+      *why_not += Format(", normals %.1f and %.1f deg from the optical axis)",
+                         std::min(AngleDeg(hyps[0].normal, z), AngleDeg(-hyps[0].normal, z)),
+                         std::min(AngleDeg(hyps[1].normal, z), AngleDeg(-hyps[1].normal, z)));
+    }
     return false;
   }
   if (best.num_good < 0.9 * num_inliers) {
@@ -294,6 +314,7 @@ std::vector<Hypothesis> HomographyHypotheses(const Eigen::Matrix3d& h10, const E
   for (size_t k = 0; k < rotations.size(); ++k) {
     cv::cv2eigen(rotations[k], hyps[k].R);
     cv::cv2eigen(translations[k], hyps[k].t);
+    cv::cv2eigen(normals[k], hyps[k].normal);
   }
   return hyps;
 }
