@@ -6,3 +6,9 @@ add_executable(blender_benchmark blender_benchmark.cc)
 target_link_libraries(blender_benchmark PRIVATE orthofuse_blender benchmark::benchmark
                       opencv_stitching)
 orthofuse_set_warnings(blender_benchmark)
+
+# Peak RSS of a large lawnmower survey through MosaicSession under the memory budget (issue 4);
+# driven by scripts/bench-survey.sh.
+add_executable(survey_benchmark survey_benchmark.cc)
+target_link_libraries(survey_benchmark PRIVATE orthofuse_render orthofuse_blender)
+orthofuse_set_warnings(survey_benchmark)

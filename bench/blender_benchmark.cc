@@ -4,7 +4,8 @@
 // so that each peak RSS is its own:
 //
 //   blender_benchmark prepare FLIGHT PATCHES [max_keyframes]  rectify every keyframe once
-//   blender_benchmark orthofuse PATCHES OUT_DIR [budget_mb]   TiledBlender, one core
+//   blender_benchmark orthofuse PATCHES OUT_DIR [budget_mb [nokeep]]  TiledBlender, one core
+//                                                           (nokeep: keep_keyframes off)
 //   blender_benchmark opencv-batch PATCHES OUT_DIR            feed all once, blend once
 //   blender_benchmark opencv-incremental PATCHES OUT_DIR [k,k,...]  re-blend after keyframe k
 //
@@ -246,10 +247,11 @@ cv::Rect AlignOut(const cv::Rect& r, int a) {
 
 // ---- orthofuse ---------------------------------------------------------------------------
 
-int RunOrthofuse(const Setup& s, int memory_budget_mb, const std::string& name) {
+int RunOrthofuse(const Setup& s, int memory_budget_mb, bool keep_keyframes, const std::string& name) {
   cv::setNumThreads(1);
   TiledBlender::Options options;
   if (memory_budget_mb > 0) options.memory_budget_mb = memory_budget_mb;
+  options.keep_keyframes = keep_keyframes;  // false: no re-blend cache (as `orthofuse map`)
   options.tile.num_bands = kNumBands;
   options.tile.tile_size_px = kTilePx;
   TiledBlender blender(options);
@@ -276,6 +278,7 @@ int RunOrthofuse(const Setup& s, int memory_budget_mb, const std::string& name) 
   Say("tiles", static_cast<double>(blender.num_tiles()));
   Say("peak_rss_mb", rss);
   Say("memory_budget_mb", options.memory_budget_mb);  // default 1024, as `orthofuse map` uses
+  Say("keep_keyframes", keep_keyframes ? 1 : 0);
   Say("keyframes_spilled", static_cast<double>(blender.keyframe_stats().spilled));
   Say("tiles_spilled", static_cast<double>(blender.tile_stats().spilled));
   std::printf("bench: memory %s\n", blender.MemoryReport().c_str());
@@ -439,15 +442,17 @@ int Main(int argc, char** argv) {
   if (mode == "prepare" && argc >= 4) return RunPrepare(argv[2], argv[3], argc > 4 ? std::stoi(argv[4]) : 0);
   if (argc >= 4 && mode == "orthofuse") {
     const int budget = argc > 4 ? std::stoi(argv[4]) : 0;
-    const std::string name = budget > 0 ? "orthofuse_" + std::to_string(budget) : "orthofuse";
-    return RunOrthofuse(LoadSetup(argv[2], argv[3]), budget, name);
+    const bool keep = argc > 5 ? std::string(argv[5]) != "nokeep" : true;
+    const std::string name = std::string("orthofuse") + (budget > 0 ? "_" + std::to_string(budget) : "") +
+                             (keep ? "" : "_nokeep");
+    return RunOrthofuse(LoadSetup(argv[2], argv[3]), budget, keep, name);
   }
   if (argc >= 4 && mode == "opencv-batch") return RunOpenCvBatch(LoadSetup(argv[2], argv[3]));
   if (argc >= 4 && mode == "opencv-incremental")
     return RunOpenCvIncremental(LoadSetup(argv[2], argv[3]), argc > 4 ? ParseKs(argv[4]) : std::vector<int>());
   std::fprintf(stderr,
                "usage: blender_benchmark prepare FLIGHT PATCHES [max_keyframes]\n"
-               "       blender_benchmark orthofuse PATCHES OUT_DIR [memory_budget_mb]\n"
+               "       blender_benchmark orthofuse PATCHES OUT_DIR [memory_budget_mb [nokeep]]\n"
                "       blender_benchmark opencv-batch PATCHES OUT_DIR\n"
                "       blender_benchmark opencv-incremental PATCHES OUT_DIR [k1,k2,...]\n");
   return 2;

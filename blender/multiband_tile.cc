@@ -2,9 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "blender/tile_store.h"
 
@@ -44,34 +49,94 @@ void ZeroOutside(const cv::Rect& inner, cv::Mat* base) {
   (*base)(cv::Rect(inner.br().x, inner.y, base->cols - inner.br().x, inner.height)).setTo(zero);
 }
 
+// The per-pixel loops below treat one CV_32FC4 pixel (B, G, R, w) as one SSE2 register
+// (x86-64 baseline) and select instead of branching, with the very same float operations as
+// the scalar fallback (IEEE division, no reciprocal estimate, no FMA): both give identical
+// bits.
+#if defined(__SSE2__)
+inline __m128 Select(__m128 mask, __m128 a, __m128 b) {
+  return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
+}
+// All bits set in lanes 0..2 (colour), clear in lane 3 (weight).
+inline __m128 ColourMask() { return _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1)); }
+inline __m128 Broadcast3(__m128 v) { return _mm_shuffle_ps(v, v, _MM_SHUFFLE(3, 3, 3, 3)); }
+// A store that bypasses the cache (no read-for-ownership of the destination line) when
+// `stream`; `p` must then be 16-byte aligned.
+inline void Store(float* p, __m128 v, bool stream) {
+  if (stream) {
+    _mm_stream_ps(p, v);
+  } else {
+    _mm_storeu_ps(p, v);
+  }
+}
+#endif
+
+// Buffers of at least this many bytes are written with streaming stores: they are larger
+// than the caches, so a normal store would first read every destination line from memory.
+constexpr size_t kStreamBytes = size_t{8} << 20;
+
+bool Streamable(const cv::Mat& m) {
+  return m.total() * m.elemSize() >= kStreamBytes && m.step[0] % 16 == 0 &&
+         reinterpret_cast<uintptr_t>(m.data) % 16 == 0;
+}
+
 // Level 0 of the pyramid inside `inner`: (I·w for B, G, R; w).
 template <typename T>
 void Premultiply(const cv::Mat& bgr, const cv::Mat& weight, const cv::Rect& inner,
                  cv::Mat* base) {
+  const bool stream = Streamable(*base);
   for (int y = 0; y < bgr.rows; ++y) {
     const T* in = bgr.ptr<T>(y);
     const float* w = weight.ptr<float>(y);
     float* out = base->ptr<float>(y + inner.y) + 4 * inner.x;
     for (int x = 0; x < bgr.cols; ++x) {
       const float wx = std::max(w[x], 0.0f);
+#if defined(__SSE2__)
+      const __m128 pixel = _mm_set_ps(1.0f, static_cast<float>(in[3 * x + 2]),
+                                      static_cast<float>(in[3 * x + 1]),
+                                      static_cast<float>(in[3 * x + 0]));
+      Store(out + 4 * x, _mm_mul_ps(pixel, _mm_set1_ps(wx)), stream);  // lane 3: 1·w = w
+#else
       out[4 * x + 0] = in[3 * x + 0] * wx;
       out[4 * x + 1] = in[3 * x + 1] * wx;
       out[4 * x + 2] = in[3 * x + 2] * wx;
       out[4 * x + 3] = wx;
+#endif
     }
   }
+#if defined(__SSE2__)
+  if (stream) _mm_sfence();
+#endif
 }
 
 // One pass per band, over Gaussian (I·w, w) `gauss` and the upsampled coarser colour `up`
 // (nullptr: zero): n = w > tiny ? I·w / w : up (push-pull fill, the colour Collapse() will
 // reconstruct where this band has no weight, so one contribution collapses to itself);
-// filled = n (skipped if nullptr); band = ((n - up)·w, w).
+// filled = n (skipped if nullptr); band = ((n - up)·w, w). `band` may be `gauss` itself
+// (each pixel is read before it is written).
 void BandPass(const cv::Mat& gauss, const cv::Mat* up, cv::Mat* filled, cv::Mat* band) {
+  // A separate band is read back only when it is added to the tiles, much later: stream it
+  // when large (in place, its lines are in the cache already). `filled` is read at once by
+  // the next pyrUp: keep it cached.
+  const bool stream = band->data != gauss.data && Streamable(*band);
   for (int y = 0; y < gauss.rows; ++y) {
     const float* g = gauss.ptr<float>(y);
     const float* u = up ? up->ptr<float>(y) : nullptr;
     float* f = filled ? filled->ptr<float>(y) : nullptr;
     float* o = band->ptr<float>(y);
+#if defined(__SSE2__)
+    const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
+    const __m128 colour = ColourMask();
+    for (int x = 0; x < gauss.cols; ++x) {
+      const __m128 gv = _mm_loadu_ps(g + 4 * x);
+      const __m128 w = Broadcast3(gv);
+      const __m128 has = _mm_cmpgt_ps(w, tiny);
+      const __m128 uv = u ? _mm_loadu_ps(u + 4 * x) : _mm_setzero_ps();
+      const __m128 n = Select(has, _mm_mul_ps(gv, _mm_div_ps(one, w)), uv);
+      if (f) _mm_storeu_ps(f + 4 * x, _mm_and_ps(n, colour));
+      Store(o + 4 * x, Select(colour, _mm_mul_ps(_mm_sub_ps(n, uv), w), w), stream);
+    }
+#else
     for (int x = 0; x < gauss.cols; ++x) {
       const float w = g[4 * x + 3];
       const float inv = w > kTinyWeight ? 1.0f / w : 0.0f;
@@ -84,16 +149,31 @@ void BandPass(const cv::Mat& gauss, const cv::Mat* up, cv::Mat* filled, cv::Mat*
       if (f) f[4 * x + 3] = 0.0f;
       o[4 * x + 3] = w;
     }
+#endif
   }
+#if defined(__SSE2__)
+  if (stream) _mm_sfence();
+#endif
 }
 
-// dst = (src.bgr / src.w, 0) where src.w > kTinyWeight, else 0; plus `add` if given.
+// dst = (src.bgr / src.w, 0) where src.w > kTinyWeight, else 0; plus `add` if given (all
+// three the same size).
 void Normalise(const cv::Mat& src, const cv::Mat* add, cv::Mat* dst) {
-  dst->create(src.size(), CV_32FC4);
   for (int y = 0; y < src.rows; ++y) {
     const float* s = src.ptr<float>(y);
     const float* a = add ? add->ptr<float>(y) : nullptr;
     float* d = dst->ptr<float>(y);
+#if defined(__SSE2__)
+    const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
+    const __m128 colour = ColourMask();
+    for (int x = 0; x < src.cols; ++x) {
+      const __m128 sv = _mm_loadu_ps(s + 4 * x);
+      const __m128 w = Broadcast3(sv);
+      const __m128 inv = _mm_and_ps(_mm_cmpgt_ps(w, tiny), _mm_div_ps(one, w));
+      const __m128 av = a ? _mm_loadu_ps(a + 4 * x) : _mm_setzero_ps();
+      _mm_storeu_ps(d + 4 * x, _mm_and_ps(_mm_add_ps(_mm_mul_ps(sv, inv), av), colour));
+    }
+#else
     for (int x = 0; x < src.cols; ++x) {
       const float w = s[4 * x + 3];
       const float inv = w > kTinyWeight ? 1.0f / w : 0.0f;
@@ -102,6 +182,7 @@ void Normalise(const cv::Mat& src, const cv::Mat* add, cv::Mat* dst) {
       }
       d[4 * x + 3] = 0.0f;
     }
+#endif
   }
 }
 
@@ -132,13 +213,14 @@ const ContributionPyramid& PyramidBuilder::Build(const cv::Mat& bgr, const cv::M
   const int y1 = CeilTo(offset_px.y + bgr.rows + margin, q);
   pyramid_.region_px = cv::Rect(x0, y0, x1 - x0, y1 - y0);
 
+  // Each band is computed in place over its Gaussian level (no longer needed once every
+  // coarser level exists), which saves a buffer as large as the pyramid.
   gauss_storage_.resize(num_bands);
-  band_storage_.resize(num_bands);
   std::vector<cv::Mat> gauss(num_bands);
   cv::Size size = pyramid_.region_px.size();
   for (int b = 0; b < num_bands; ++b, size = cv::Size(size.width / 2, size.height / 2)) {
     gauss[b] = View(&gauss_storage_[b], size);
-    pyramid_.bands.push_back(View(&band_storage_[b], size));
+    pyramid_.bands.push_back(gauss[b]);
   }
   const cv::Rect inner(offset_px - cv::Point(x0, y0), bgr.size());
   ZeroOutside(inner, &gauss[0]);
@@ -162,6 +244,20 @@ const ContributionPyramid& PyramidBuilder::Build(const cv::Mat& bgr, const cv::M
     coarser = filled;
   }
   return pyramid_;
+}
+
+namespace {
+size_t Bytes(const cv::Mat& m) { return m.total() * m.elemSize(); }
+}  // namespace
+
+size_t PyramidBuilder::MemoryBytes() const {
+  size_t bytes = Bytes(filled_storage_[0]) + Bytes(filled_storage_[1]) + Bytes(up_storage_);
+  for (const cv::Mat& m : gauss_storage_) bytes += Bytes(m);
+  return bytes;
+}
+
+size_t MultibandTile::CollapseBuffers::MemoryBytes() const {
+  return Bytes(result[0]) + Bytes(result[1]) + Bytes(up);
 }
 
 ContributionPyramid BuildContributionPyramid(const cv::Mat& bgr, const cv::Mat& weight,
@@ -295,24 +391,85 @@ std::unique_ptr<MultibandTile> MultibandTile::Deserialize(const std::string& pat
 }
 
 cv::Mat MultibandTile::Collapse() const {
+  CollapseBuffers buffers;
+  return Collapse(&buffers);
+}
+
+// Only what the core needs is collapsed: the core at band 0 and, at each coarser band, the
+// pixels pyrUp reads for the finer band's region plus one on each side, clamped to the
+// accumulators. Inside that region pyrUp and Normalise see exactly the inputs they would see
+// over the whole accumulators (pyrUp's border reflection falls outside it, or on the same
+// accumulator border), so the core comes out bit-identical, with ~40 % less work.
+cv::Mat MultibandTile::Collapse(CollapseBuffers* buffers) const {
   const int top = options_.num_bands - 1;
-  cv::Mat result, up;
-  Normalise(acc_[top], nullptr, &result);
-  for (int b = top - 1; b >= 0; --b) {
-    cv::pyrUp(result, up, acc_[b].size());
-    Normalise(acc_[b], &up, &result);
-  }
   const int apron = ApronPx(options_.num_bands);
   const int n = options_.tile_size_px;
+  // [lo[b], hi[b]): the band-b region (accumulator px, the same in x and y).
+  std::vector<int> lo(top + 1), hi(top + 1);
+  lo[0] = apron;
+  hi[0] = apron + n;
+  for (int b = 1; b <= top; ++b) {
+    lo[b] = std::max(0, lo[b - 1] / 2 - 1);
+    hi[b] = std::min(acc_[b].cols, (hi[b - 1] + 1) / 2 + 1);
+  }
+  auto region = [&](int b) { return cv::Rect(lo[b], lo[b], hi[b] - lo[b], hi[b] - lo[b]); };
+  cv::Mat result = View(&buffers->result[0], region(top).size());
+  Normalise(acc_[top](region(top)), nullptr, &result);
+  int current = 0;  // buffers->result[current] holds `result`
   cv::Mat bgra(n, n, CV_8UC4);
-  const float eps = static_cast<float>(options_.alpha_weight_eps);
-  for (int y = 0; y < n; ++y) {
-    const float* c = result.ptr<float>(y + apron) + 4 * apron;
-    const float* w = acc_[0].ptr<float>(y + apron) + 4 * apron;
-    uchar* out = bgra.ptr<uchar>(y);
-    for (int x = 0; x < n; ++x) {
-      for (int k = 0; k < 3; ++k) out[4 * x + k] = cv::saturate_cast<uchar>(c[4 * x + k]);
-      out[4 * x + 3] = w[4 * x + 3] > eps ? 255 : 0;
+  for (int b = top - 1; b >= 0; --b) {
+    // pyrUp of band b+1's region covers band-b px [2·lo[b+1], 2·hi[b+1]) ⊇ region(b).
+    const int m = 2 * (hi[b + 1] - lo[b + 1]);
+    cv::Mat upsampled = View(&buffers->up, cv::Size(m, m));
+    cv::pyrUp(result, upsampled, upsampled.size());
+    const cv::Mat up = upsampled(region(b) - cv::Point(2 * lo[b + 1], 2 * lo[b + 1]));
+    const cv::Mat acc = acc_[b](region(b));
+    if (b > 0) {
+      current = 1 - current;
+      result = View(&buffers->result[current], acc.size());
+      Normalise(acc, &up, &result);
+      continue;
+    }
+    // Band 0: normalise, add, round to 8 bits and set alpha in one pass over the core.
+    const float eps = static_cast<float>(options_.alpha_weight_eps);
+    for (int y = 0; y < n; ++y) {
+      const float* s = acc.ptr<float>(y);
+      const float* a = up.ptr<float>(y);
+      uchar* out = bgra.ptr<uchar>(y);
+#if defined(__SSE2__)
+      const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
+      for (int x = 0; x < n; ++x) {
+        const __m128 sv = _mm_loadu_ps(s + 4 * x);
+        const __m128 w = Broadcast3(sv);
+        const __m128 inv = _mm_and_ps(_mm_cmpgt_ps(w, tiny), _mm_div_ps(one, w));
+        const __m128i c = _mm_cvtps_epi32(_mm_add_ps(_mm_mul_ps(sv, inv), _mm_loadu_ps(a + 4 * x)));
+        const __m128i c8 = _mm_packus_epi16(_mm_packs_epi32(c, c), _mm_setzero_si128());
+        uint32_t pixel = static_cast<uint32_t>(_mm_cvtsi128_si32(c8)) & 0x00ffffffu;
+        if (s[4 * x + 3] > eps) pixel |= 0xff000000u;
+        std::memcpy(out + 4 * x, &pixel, 4);
+      }
+#else
+      for (int x = 0; x < n; ++x) {
+        const float w = s[4 * x + 3];
+        const float inv = w > kTinyWeight ? 1.0f / w : 0.0f;
+        for (int k = 0; k < 3; ++k) {
+          out[4 * x + k] = cv::saturate_cast<uchar>(s[4 * x + k] * inv + a[4 * x + k]);
+        }
+        out[4 * x + 3] = w > eps ? 255 : 0;
+      }
+#endif
+    }
+  }
+  if (top == 0) {  // one band: the normalised core itself
+    const float eps = static_cast<float>(options_.alpha_weight_eps);
+    for (int y = 0; y < n; ++y) {
+      const float* c = result.ptr<float>(y);
+      const float* w = acc_[0].ptr<float>(y + apron) + 4 * apron;
+      uchar* out = bgra.ptr<uchar>(y);
+      for (int x = 0; x < n; ++x) {
+        for (int k = 0; k < 3; ++k) out[4 * x + k] = cv::saturate_cast<uchar>(c[4 * x + k]);
+        out[4 * x + 3] = w[4 * x + 3] > eps ? 255 : 0;
+      }
     }
   }
   return bgra;

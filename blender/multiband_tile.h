@@ -61,10 +61,13 @@ class PyramidBuilder {
   // As BuildContributionPyramid(), into this builder's buffers.
   const ContributionPyramid& Build(const cv::Mat& bgr, const cv::Mat& weight,
                                    cv::Point offset_px, int num_bands);
+  // Bytes of the buffers kept (they grow to the largest patch seen, ~100 MB for a 1080p
+  // keyframe at native GSD with 5 bands).
+  size_t MemoryBytes() const;
 
  private:
   ContributionPyramid pyramid_;
-  std::vector<cv::Mat> gauss_storage_, band_storage_;
+  std::vector<cv::Mat> gauss_storage_;  // Gaussian levels, overwritten by the bands
   cv::Mat filled_storage_[2], up_storage_;
 };
 
@@ -103,6 +106,14 @@ class MultibandTile {
   // The blended core: CV_8UC4 BGRA, tile_size_px square; colour = collapse of the
   // per-band normalised sums, alpha = 255 where the finest weight sum > alpha_weight_eps.
   cv::Mat Collapse() const;
+  // Scratch buffers of Collapse(), kept by a caller that collapses many tiles so that each
+  // call does not allocate (and page-fault) fresh multi-megabyte buffers.
+  struct CollapseBuffers {
+    cv::Mat result[2], up;
+    size_t MemoryBytes() const;
+  };
+  // As Collapse(), with *buffers as scratch (not shared between threads).
+  cv::Mat Collapse(CollapseBuffers* buffers) const;
 
   // Level-0 region of the accumulators, core plus apron (mosaic px).
   cv::Rect ExtendedRegion() const { return extended_px_; }

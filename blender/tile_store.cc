@@ -7,6 +7,9 @@
 #include <filesystem>
 
 #include <glog/logging.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/input_error.h"
@@ -277,6 +280,18 @@ SourceImageStore::Codec SourceImageCodec() {
 
 // ---- SpillStore -------------------------------------------------------------------------
 
+// glibc keeps freed heap memory resident (a spilled entry's buffers, mid-sized temporaries of
+// the rectifier and the writers) and reuses it only for requests that fit: 150-200 MB free
+// but resident on a long survey (docs/benchmarks.md, "Survey memory"). malloc_trim(0) gives
+// whole free pages back (MADV_DONTNEED), a few ms per call; it lowers the resident set
+// between keyframes (1256 → 1154 MB measured), not the peak, whose free heap the next
+// keyframe's temporaries reuse.
+void ReleaseFreedMemory() {
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
+
 template <typename K, typename V, typename H>
 SpillStore<K, V, H>::~SpillStore() {
   for (const auto& [key, entry] : entries_) {
@@ -351,6 +366,10 @@ void SpillStore<K, V, H>::Trim(const K* keep) {
     const K key = *victim;
     if (!Spill(key, &entries_.at(key))) return;
   }
+  if (freed_since_trim_ >= kTrimEveryBytes) {
+    freed_since_trim_ = 0;
+    ReleaseFreedMemory();
+  }
 }
 
 template <typename K, typename V, typename H>
@@ -399,6 +418,7 @@ bool SpillStore<K, V, H>::Spill(const K& key, Entry* entry) {
   int64_t bytes = -1;
   if (error.empty() && entry->value->Serialize(Path(key), &error, &bytes)) {
     stats_.resident_bytes -= entry->bytes;
+    freed_since_trim_ += entry->bytes;
     stats_.bytes_written += bytes;
     ++stats_.spilled;
     lru_.erase(entry->lru);

@@ -114,6 +114,10 @@ struct SourceImage {
                                                   int64_t* bytes);
 };
 
+// Gives freed heap memory back to the system (glibc: malloc_trim); no-op elsewhere.
+// SpillStore calls it after every 64 MiB spilled.
+void ReleaseFreedMemory();
+
 // Defined in tile_store.cc and instantiated there for TileStore, KeyframeStore and
 // SourceImageStore only.
 template <typename Key, typename Value, typename Hash = std::hash<Key>>
@@ -151,6 +155,8 @@ class SpillStore {
   void Touch(const Key& key);
   // Spills least-recently-used entries other than `keep` while over the budget.
   void Trim(const Key* keep = nullptr);
+  // Changes the budget (bytes; SIZE_MAX: never spill); takes effect at the next Trim.
+  void SetBudget(size_t budget_bytes) { options_.budget_bytes = budget_bytes; }
   // Throws InputError naming the file if a spill failed since the last call, and re-arms
   // spilling. Call it when the data structure is consistent.
   void ThrowIfSpillFailed();
@@ -187,6 +193,10 @@ class SpillStore {
   SpillStats stats_;
   std::string spill_error_;  // first failed spill since ThrowIfSpillFailed(); "" if none
   bool dir_ready_ = false;
+  // Bytes spilled since the freed heap memory was last given back to the system (glibc
+  // malloc_trim), which Trim() does every kTrimEveryBytes.
+  size_t freed_since_trim_ = 0;
+  static constexpr size_t kTrimEveryBytes = size_t{64} << 20;
 };
 
 // The blender's tile accumulators, spilled as `<col>_<row>.tile`.

@@ -97,6 +97,7 @@ TiledBlender::TiledBlender(const Options& options)
   std::string reason;
   CHECK(options_.Check(&reason)) << reason;
   apron_px_ = MultibandTile::ApronPx(options_.tile.num_bands);
+  tile_budget_bytes_ = tiles_.options().budget_bytes;
 }
 
 TiledBlender::~TiledBlender() {
@@ -118,6 +119,9 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
       builder_.Build(keyframe.bgr, keyframe.weight, keyframe.offset, options_.tile.num_bands);
   std::vector<TileKey> touched;
   if (pyramid.num_bands() == 0) return touched;
+  // The working buffers count against the tiles' share of the budget (they only grow).
+  const size_t working = builder_.MemoryBytes() + collapse_buffers_.MemoryBytes();
+  tiles_.SetBudget(tile_budget_bytes_ > working ? tile_budget_bytes_ - working : 0);
   // Tile c's extended area is [c·S - a, (c+1)·S + a); it touches [x0, x1) iff
   // floor((x0 - a) / S) <= c <= floor((x1 + a - 1) / S).
   const cv::Rect& r = pyramid.region_px;
@@ -222,7 +226,7 @@ cv::Mat TiledBlender::CollapseTile(int col, int row) const {
     const int s = options_.tile.tile_size_px;
     return cv::Mat(s, s, CV_8UC4, cv::Scalar::all(0));
   }
-  return tile->Collapse();  // a failed spill here is thrown by the next Add/Update/Remove
+  return tile->Collapse(&collapse_buffers_);  // a failed spill here is thrown by the next Add/Update/Remove
 }
 
 std::vector<TileKey> TiledBlender::TakeDirtyTiles() {

@@ -45,8 +45,10 @@ class TiledBlender {
   struct Options {
     // Band count and tile size of every tile (see MultibandTile::Options).
     MultibandTile::Options tile;
-    // Memory for tile accumulators plus cached keyframes (MiB, >= 1); the least-recently
-    // used are spilled to spill_dir beyond it. Resident bytes stay <= budget + one tile.
+    // Memory for tile accumulators plus cached keyframes plus the blender's own working
+    // buffers (the pyramid of the keyframe being blended, ~100 MB for 1080p at native GSD),
+    // MiB, >= 1; the least-recently used are spilled to spill_dir beyond it. Resident bytes
+    // stay <= budget + one tile.
     int memory_budget_mb = 1024;
     // Share of memory_budget_mb for the keyframe cache (kept only for re-blend), in (0, 1).
     double keyframe_budget_fraction = 0.25;
@@ -128,6 +130,7 @@ class TiledBlender {
 
   Options options_;
   int apron_px_ = 0;
+  size_t tile_budget_bytes_ = 0;  // tiles' share of the budget, before the working buffers
   std::string temp_spill_dir_;  // created when options_.spill_dir is "", removed at the end
   // Mutable: restoring a spilled tile in the const CollapseTile() changes only the LRU.
   mutable TileStore tiles_;
@@ -135,6 +138,7 @@ class TiledBlender {
   std::vector<TileKey> dirty_;
   std::unordered_set<int64_t> blended_ids_;  // without keep_keyframes: ids blended so far
   PyramidBuilder builder_;
+  mutable MultibandTile::CollapseBuffers collapse_buffers_;  // scratch of CollapseTile()
 };
 
 // Adaptive per-pixel blending weight of a keyframe (Map2DFusion / RT-Map), in the

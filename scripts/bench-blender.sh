@@ -7,6 +7,9 @@
 #
 #   scripts/bench-blender.sh                  # 100 keyframes, OpenCV re-blends at k = KS
 #   KEYFRAMES=40 KS=1,10,20,40 scripts/bench-blender.sh
+#   BASELINE_BENCH=/path/to/old/blender_benchmark BASELINE_LABEL=HEAD scripts/bench-blender.sh
+#       # also runs an older build's orthofuse mode in the same run (a "before" row)
+#   BENCH=/path/to/blender_benchmark SKIP_BUILD=1 scripts/bench-blender.sh   # a binary built elsewhere
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,9 +23,13 @@ NOSPILL_MB=${NOSPILL_MB:-8192}  # second orthofuse run: budget with no keyframe 
 DOCS=docs/benchmarks.md
 COMMAND="KEYFRAMES=$KEYFRAMES KS=$KS scripts/bench-blender.sh"
 
-cmake -S . -B "$BUILD" >/dev/null
-cmake --build "$BUILD" -j2 --target orthofuse blender_benchmark
-BENCH="$BUILD/bench/blender_benchmark"
+if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
+  cmake -S . -B "$BUILD" >/dev/null
+  cmake --build "$BUILD" -j1 --target orthofuse blender_benchmark
+fi
+BENCH=${BENCH:-$BUILD/bench/blender_benchmark}
+BASELINE_BENCH=${BASELINE_BENCH:-}
+BASELINE_LABEL=${BASELINE_LABEL:-baseline}
 
 SIM_ARGS=(--set camera.profile=sim_1920x1080 --set flight.altitude_m="$ALTITUDE"
           --set flight.fps=1 --set flight.duration_s="$KEYFRAMES")
@@ -44,6 +51,14 @@ run prepare prepare "$FLIGHT" "$WORK/patches" "$KEYFRAMES"
 run orthofuse orthofuse "$WORK/patches" "$WORK/out"
 # The same with a memory budget large enough that no keyframe is spilled to disk.
 run orthofuse_nospill orthofuse "$WORK/patches" "$WORK/out" "$NOSPILL_MB"
+# Without the re-blend cache (keep_keyframes off, as `orthofuse map`): nothing of a keyframe kept.
+run orthofuse_nokeep orthofuse "$WORK/patches" "$WORK/out" 1024 nokeep
+if [[ -n "$BASELINE_BENCH" ]]; then  # the older build, same patches, same run
+  BENCH_SAVED=$BENCH
+  BENCH=$BASELINE_BENCH
+  run orthofuse_baseline orthofuse "$WORK/patches" "$WORK/out_baseline"
+  BENCH=$BENCH_SAVED
+fi
 run opencv_batch opencv-batch "$WORK/patches" "$WORK/out"
 run opencv_incremental opencv-incremental "$WORK/patches" "$WORK/out" "$KS"
 
@@ -72,6 +87,8 @@ TABLE=$(cat <<EOF
 | same, p90 | $(f1 "$(get orthofuse step_ms_p90)") ms | $(f1 "$(get opencv_incremental step_ms_p90)") ms |
 | same, total over $N keyframes | $(f1 "$OF_TOT") s | $(f1 "$CV_TOT") s$([[ $INTERP == yes ]] && echo " (k = $KS measured, rest interpolated)") |
 | speed-up, total / median | $(ratio "$CV_TOT" "$OF_TOT")x / $(ratio "$CV_MED" "$OF_MED")x | 1x |
+| orthofuse, keep_keyframes off (no re-blend cache): median / p90 / total | $(f1 "$(get orthofuse_nokeep step_ms_median)") / $(f1 "$(get orthofuse_nokeep step_ms_p90)") ms / $(f1 "$(get orthofuse_nokeep total_s)") s | |
+$([[ -n "$BASELINE_BENCH" ]] && echo "| before: the $BASELINE_LABEL blender, same run, default budget: median / p90 / total | $(f1 "$(get orthofuse_baseline step_ms_median)") / $(f1 "$(get orthofuse_baseline step_ms_p90)") ms / $(f1 "$(get orthofuse_baseline total_s)") s | |")
 | orthofuse with memory_budget_mb = $NOSPILL_MB (default 1024): median / p90 / total | $(f1 "$(get orthofuse_nospill step_ms_median)") / $(f1 "$(get orthofuse_nospill step_ms_p90)") ms / $(f1 "$(get orthofuse_nospill total_s)") s, $(get orthofuse_nospill keyframes_spilled) keyframes spilled (default budget: $(get orthofuse keyframes_spilled)) | |
 | batch: feed all once, blend once | $(f1 "$OF_TOT") s (the incremental run) | $(f1 "$(get opencv_batch batch_s)") s |
 | final PSNR | $(f1 "$(get orthofuse psnr_db)") dB | $(f1 "$(get opencv_batch psnr_db)") dB (batch) |
@@ -117,6 +134,11 @@ OpenCV re-blend steps measured (canvas px, total ms, of which feeding):
 \`\`\`
 $STEPS
 \`\`\`
+
+Earlier figure of the same script: 140.5 ms median, 22.4 s total (2026-12-13 05:54 UTC,
+load average 2.7, before the speed pass: SSE2 per-pixel loops, in-place bands, streaming
+stores, collapse of the core's dependency cone only, reused collapse buffers).
+$([[ -n "$BASELINE_BENCH" ]] && echo "The \"before\" row is the $BASELINE_LABEL blender sources built with the same bench, run here on the same patches.")
 
 Targets of issue 4 (reported, not asserted): median ≤ 40 ms per keyframe on one core;
 ≥ 10x faster than OpenCV to an up-to-date mosaic over 100 keyframes; final PSNR ≥ OpenCV batch.
