@@ -74,6 +74,10 @@ class Backend {
   static constexpr double kReposePx = 3.0;
   static constexpr int64_t kUpdateBatch = 10;
   static constexpr int64_t kSettleKeyframes = 5;
+  // The session's ground model is refreshed every kGroundBatch new keyframes (and at every
+  // re-pose): each refresh re-blends the keyframes whose footprints it moves, and refreshing
+  // at every batch re-blended ~40 keyframes each time on phantom3-village.
+  static constexpr int64_t kGroundBatch = 50;
 
   Backend(const RunArgs& args, const AppConfig& config, const Camera& camera, std::vector<GpsFix> fixes,
           const LocalEnu& enu, int epsg, bool known_t_vg)
@@ -285,7 +289,8 @@ class Backend {
     // One pass: each keyframe is re-blended at most once, at its newest pose on the newest
     // ground model, and only if its footprint moved.
     if (batch) {
-      const int n = session_->SetGroundModel(ground_.Snapshot(), moved);
+      if (sims_changed || new_keyframes_ % kGroundBatch == 0) session_ground_ = ground_.Snapshot();
+      const int n = session_->SetGroundModel(session_ground_, moved);
       VLOG(1) << "run: " << (sims_changed ? "re-pose" : "batch") << " after " << new_keyframes_ << " keyframes: "
               << moved.size() << " new poses, " << n << " re-blended";
     }
@@ -358,7 +363,11 @@ class Backend {
     options.gain.enabled = config_.blender.gain_compensation;
     options.ortho.max_view_angle_deg = config_.blender.max_view_angle_deg;
     options.enable_reblend = true;  // BA and the georeference move keyframes later
-    session_ = std::make_unique<MosaicSession>(args_.out_dir, camera_, enu_, epsg_, grid, ground_, options);
+    // A keyframe is re-blended when its footprint moves by a mosaic pixel: GPS-held poses
+    // jitter by tenths of a metre, and a 0.5 px threshold re-blended for that jitter.
+    options.reblend_threshold_px = 1.0;
+    session_ground_ = ground_.Snapshot();
+    session_ = std::make_unique<MosaicSession>(args_.out_dir, camera_, enu_, epsg_, grid, session_ground_, options);
     std::printf("run: georeferenced after %zu keyframes; mosaic level %d (%.3f m/px), EPSG:%d\n", keyframes_.size(),
                 options.level, grid.GsdM(options.level), epsg_);
     std::fflush(stdout);
@@ -384,6 +393,7 @@ class Backend {
   std::map<int, Sim3d> applied_;
   std::unique_ptr<MosaicSession> session_;
   HeightGrid ground_;
+  HeightGrid session_ground_;  // the snapshot the session rectifies with
   int64_t blended_ = 0;
   bool hold_mosaic_ = false;
   double busy_s_ = 0;   // in Handle()

@@ -231,10 +231,11 @@ std::unique_ptr<CachedKeyframe> CachedKeyframe::Deserialize(const std::string& p
 
 size_t SourceImage::MemoryBytes() const { return sizeof(*this) + image.total() * image.elemSize(); }
 
+// Raw: camera frames shrink little under lossless PNG (to ~2/3), and encoding them cost a
+// quarter of `orthofuse run`'s CPU on phantom3-village, on the back end's critical path.
+// (Deserialize still reads PNG spills.)
 bool SourceImage::Serialize(const std::string& path, std::string* error, int64_t* bytes) const {
-  cv::Mat png;
-  const bool compact = image.depth() == CV_8U && EncodePng(image, &png);
-  *bytes = WriteSpillFile(path, {compact ? kCompactPatch : kRawPatch}, {compact ? png : image}, error);
+  *bytes = WriteSpillFile(path, {kRawPatch}, {image}, error);
   return *bytes >= 0;
 }
 
