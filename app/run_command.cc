@@ -161,7 +161,7 @@ class Backend {
     const auto start = Clock::now();
     {
       std::lock_guard<std::mutex> lock(sync_mutex_);
-      sync_->Update(/*force=*/true);
+      sync_->UpdateFinal();
     }
     Apply(/*new_keyframe=*/false, /*final_pass=*/true);
     if (session_) session_->Flush();

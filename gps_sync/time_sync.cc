@@ -188,7 +188,11 @@ bool TimeSync::GpsAtVideoTime(TimestampNs t_v_ns, Eigen::Vector3d* p_in_enu,
   return true;
 }
 
-bool TimeSync::Update(bool force) {
+bool TimeSync::Update(bool force) { return UpdateNow(force, false); }
+
+bool TimeSync::UpdateFinal() { return UpdateNow(true, true); }
+
+bool TimeSync::UpdateNow(bool force, bool final) {
   const bool due = static_cast<int>(keyframes_.size()) >= options_.min_keyframes &&
                    (!ran_ || keyframes_added_ - added_at_last_run_ >= options_.every_n_keyframes);
   if (!force && !due) return false;
@@ -220,7 +224,7 @@ bool TimeSync::Update(bool force) {
     return false;
   }
   g.map_change_m = MapChange(g);
-  if (published_.valid && g.map_change_m <= options_.min_map_change_m) {
+  if (!final && published_.valid && g.map_change_m <= options_.min_map_change_m) {
     std::snprintf(buf, sizeof(buf), "held: map change %.3f m <= %.3f m", g.map_change_m,
                   options_.min_map_change_m);
     g.status = buf + (g.status.empty() ? "" : "; " + g.status);

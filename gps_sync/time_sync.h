@@ -125,6 +125,10 @@ class TimeSync {
   // run) or when force; returns true when a new Georeference was published (both gates
   // passed). Every estimate is appended to history().
   bool Update(bool force = false);
+  // The last estimate of a flight: runs now and publishes unless gate 1 (residual, rejected
+  // fixes) fails. Gate 2 (map change) is skipped: it keeps small corrections from churning
+  // the map during the flight, and after the last keyframe there is nothing to churn.
+  bool UpdateFinal();
 
   const Georeference& published() const { return published_; }
   // The georeference to apply now for a map: published() except while a correction is being
@@ -146,6 +150,7 @@ class TimeSync {
   const Geodetic& enu_origin() const { return enu_origin_; }
 
  private:
+  bool UpdateNow(bool force, bool final);
   Georeference Estimate();
   double MapChange(const Georeference& candidate) const;
   void Publish(Georeference candidate);

@@ -430,6 +430,13 @@ TEST(TimeSync, GateHoldsNoiseAndPublishesARealChangeSmoothly) {
       << sync.history().back().status;
   std::printf("[measured] gate: noise-only re-estimate moved the map by %.3f m (gate %.1f m)\n",
               sync.history().back().map_change_m, o.min_map_change_m);
+  {
+    // The end of a flight publishes the same small correction (gate 2 skipped, gate 1 kept).
+    TimeSync at_end = sync;
+    ASSERT_TRUE(at_end.UpdateFinal());
+    EXPECT_EQ(at_end.published().version, v1 + 1);
+    EXPECT_LT(at_end.published().map_change_m, o.min_map_change_m);
+  }
   // The SLAM map shifts by 20 m (0.4 local units) east in ENU terms: a real change.
   const Eigen::Vector3d shift_local = first.Inverse().rotation * Eigen::Vector3d(20.0, 0, 0) *
                                       (1.0 / first.scale);
