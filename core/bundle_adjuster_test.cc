@@ -11,6 +11,7 @@
 #include <set>
 #include <vector>
 
+#include "core/median.h"
 #include "core/random.h"
 #include "core/sim3.h"
 
@@ -664,11 +665,6 @@ double ThreadCpuSeconds() {
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-double MedianMs(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return 1e3 * v[v.size() / 2];
-}
-
 void CorruptObservations(double fraction, uint64_t seed, BundleAdjustmentProblem* problem) {
   Rng rng(seed, 3);
   for (BaObservation& obs : problem->observations) {
@@ -710,8 +706,8 @@ TEST(DISABLED_Timing, LocalBundleAdjustment) {
       }
       std::cout << "BA " << 100 * outliers << " % outliers, refine " << c.refine << ", "
                 << (c.dense_schur_max_keyframes > 0 ? "dense" : "sparse") << ", first pass "
-                << c.first_pass_iterations << ": median CPU " << MedianMs(times) << " ms, wall "
-                << MedianMs(wall) << " ms (" << summary.num_observations
+                << c.first_pass_iterations << ": median CPU " << 1e3 * Median(times) << " ms, wall "
+                << 1e3 * Median(wall) << " ms (" << summary.num_observations
                 << " obs; last: " << summary.BriefReport() << ")\n";
     }
   }
@@ -794,10 +790,10 @@ TEST(DISABLED_Timing, PoseOptimisation) {
       hand.push_back(t1 - t0);
       with_ceres.push_back(t2 - t1);
     }
-    std::cout << "OptimizePose " << n << " obs: hand-written median CPU " << MedianMs(hand)
+    std::cout << "OptimizePose " << n << " obs: hand-written median CPU " << 1e3 * Median(hand)
               << " ms (" << hand_inliers << " inliers, centre error "
               << (Centre(hand_pose) - Centre(scene.truth)).norm() << " m); Ceres median "
-              << MedianMs(with_ceres) << " ms (" << ceres_inliers << " inliers, centre error "
+              << 1e3 * Median(with_ceres) << " ms (" << ceres_inliers << " inliers, centre error "
               << (Centre(ceres_pose) - Centre(scene.truth)).norm() << " m)\n";
   }
 }
