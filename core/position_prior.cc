@@ -21,18 +21,26 @@ PositionPrior PositionPrior::Diagonal(const Eigen::Vector3d& p, double sigma_h_m
   return prior;
 }
 
-namespace {
-
-// At least three points, not all on one line (second / first singular value of the centred
-// points above min_planarity).
-bool NotCollinear(const std::vector<Eigen::Vector3d>& points, double min_planarity) {
-  if (points.size() < 3) return false;
+Eigen::Vector3d CentredSingularValues(const std::vector<Eigen::Vector3d>& points) {
+  if (points.size() < 2) return Eigen::Vector3d::Zero();
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const Eigen::Vector3d& p : points) mean += p;
   mean /= static_cast<double>(points.size());
   Eigen::MatrixXd a(points.size(), 3);
   for (size_t i = 0; i < points.size(); ++i) a.row(static_cast<long>(i)) = (points[i] - mean).transpose();
-  const Eigen::Vector3d s = Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues();
+  const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues();  // min(n, 3) values
+  Eigen::Vector3d s = Eigen::Vector3d::Zero();
+  s.head(sv.size()) = sv;
+  return s;
+}
+
+namespace {
+
+// At least three points, not all on one line (second / first singular value above
+// min_planarity).
+bool NotCollinear(const std::vector<Eigen::Vector3d>& points, double min_planarity) {
+  if (points.size() < 3) return false;
+  const Eigen::Vector3d s = CentredSingularValues(points);
   return s[0] > 0.0 && s[1] / s[0] > min_planarity;
 }
 

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <map>
+#include <vector>
 
 #include "core/bundle_adjuster.h"
 #include "core/sim3.h"
@@ -42,6 +43,10 @@ struct CameraCentreCost {
 
 // The camera centre of a pose block (cam_from_world, x y z w quaternion).
 Eigen::Vector3d CameraCentreOf(const BaPoseBlock& block);
+
+// Singular values (descending) of the points minus their mean: s[1] / s[0] small means they
+// lie near a line, s[1] / sqrt(n) is their spread across it. Zero for fewer than 2 points.
+Eigen::Vector3d CentredSingularValues(const std::vector<Eigen::Vector3d>& points);
 
 // One camera-centre measurement in the BA's world frame.
 struct PositionPrior {

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "core/median.h"
 #include "core/position_prior.h"
 
 namespace orthofuse {
@@ -63,21 +64,14 @@ GpsAlignmentExtension::GpsAlignmentExtension(const TimeSync& sync,
 
 bool GpsAlignmentExtension::Spans(const std::vector<int64_t>& ids) const {
   if (ids.size() < 3) return false;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> positions;
   std::vector<double> sigmas;
   for (const int64_t id : ids) {
-    mean += terms_.at(id).p_in_enu;
+    positions.push_back(terms_.at(id).p_in_enu);
     sigmas.push_back(terms_.at(id).sigma_h_m);
   }
-  mean /= static_cast<double>(ids.size());
-  Eigen::MatrixXd a(ids.size(), 3);
-  for (size_t i = 0; i < ids.size(); ++i) {
-    a.row(static_cast<long>(i)) = (terms_.at(ids[i]).p_in_enu - mean).transpose();
-  }
-  std::nth_element(sigmas.begin(), sigmas.begin() + static_cast<long>(sigmas.size() / 2),
-                   sigmas.end());
-  const double sigma = sigmas[sigmas.size() / 2];
-  const Eigen::Vector3d s = Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues();
+  const double sigma = Median(sigmas);
+  const Eigen::Vector3d s = CentredSingularValues(positions);
   const double spread = s[1] / std::sqrt(static_cast<double>(ids.size()));
   return s[0] > 0.0 && s[1] / s[0] > options_.min_planarity &&
          spread > std::max(options_.min_spread_m, options_.spread_sigmas * sigma);
