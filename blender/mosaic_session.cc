@@ -174,7 +174,8 @@ KeyframeReport MosaicSession::AddKeyframe(int64_t id, const cv::Mat& image, cons
   report.blend_ms = Ms(t1, Clock::now());
   report.status = KeyframeReport::Status::kBlended;
   if (options_.enable_reblend) {
-    kept_[id] = KeptKeyframe{world_from_cam, world_from_cam, report.gain};
+    kept_[id] = KeptKeyframe{world_from_cam, world_from_cam, report.gain,
+                             ortho_->FootprintSamples(world_from_cam, kFootprintSamples)};
     // A copy: frame sources may decode the next frame into the same buffer.
     sources_->Put(id, std::make_unique<SourceImage>(SourceImage{image.clone()}));
     sources_->ThrowIfSpillFailed();
@@ -223,6 +224,7 @@ KeyframeReport MosaicSession::Reblend(int64_t id, const Rigid3d& pose) {
     ApplyGain(report.gain, &report.patch.bgr);
     report.tiles = blender_->UpdateKeyframe(id, report.patch.bgr, report.patch.weight, report.patch.offset_px);
     kept.blended_pose = pose;
+    kept.blended_footprint = ortho_->FootprintSamples(pose, kFootprintSamples);
     report.status = KeyframeReport::Status::kBlended;
   }
   blender_->TakeDirtyTiles();
@@ -291,8 +293,8 @@ bool MosaicSession::RemoveKeyframe(int64_t id) {
   return true;
 }
 
-int MosaicSession::SetGroundModel(const HeightGrid& ground, const std::vector<std::pair<int64_t, Rigid3d>>& poses) {
-  std::unique_ptr<Orthorectifier> old = std::move(ortho_);
+int MosaicSession::SetGroundModel(const HeightGrid& ground, const std::vector<std::pair<int64_t, Rigid3d>>& poses,
+                                  bool reblend) {
   ground_ = ground.Snapshot();
   ortho_ = std::make_unique<Orthorectifier>(camera_, enu_, *map_, pixels_, ground_, options_.ortho);
   if (!options_.enable_reblend) return 0;
@@ -300,14 +302,14 @@ int MosaicSession::SetGroundModel(const HeightGrid& ground, const std::vector<st
     const auto it = kept_.find(id);
     if (it != kept_.end()) it->second.latest_pose = pose;
   }
+  if (!reblend) return 0;
   std::vector<int64_t> ids;
   for (const auto& entry : kept_) ids.push_back(entry.first);
   std::sort(ids.begin(), ids.end());  // deterministic order
   int reblended = 0;
   for (const int64_t id : ids) {
     const KeptKeyframe& kept = kept_.at(id);
-    const double shift = MaxShiftPx(old->FootprintSamples(kept.blended_pose, kFootprintSamples),
-                                    ortho_->FootprintSamples(kept.latest_pose, kFootprintSamples));
+    const double shift = MaxShiftPx(kept.blended_footprint, ortho_->FootprintSamples(kept.latest_pose, kFootprintSamples));
     if (shift < options_.reblend_threshold_px) continue;
     VLOG(2) << "MosaicSession: keyframe " << id << " moved " << shift << " px under the new ground model";
     Reblend(id, kept.latest_pose);

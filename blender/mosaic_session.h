@@ -36,6 +36,7 @@
 // its TileWriter). Listeners are called on that thread, synchronously, after the tile file
 // is in place; they must not call back into the session.
 
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -165,11 +166,15 @@ class MosaicSession {
   // Replaces the ground model (e.g. a newer HeightGrid snapshot, or one from a DEM) and
   // re-blends every kept keyframe whose footprint samples move by reblend_threshold_px or
   // more under the new model; writes their tiles. `poses` (optional) are new poses for some
-  // keyframes, taken in the same pass: each keyframe is compared (blended pose on the old
-  // model → newest pose on the new one) and re-blended at most once, which is what a new
-  // georeference (every pose and the ground move together) needs. Returns the number
-  // re-blended. Without enable_reblend only later keyframes use the new model.
-  int SetGroundModel(const HeightGrid& ground, const std::vector<std::pair<int64_t, Rigid3d>>& poses = {});
+  // keyframes, taken in the same pass: each keyframe is compared (its footprint as blended,
+  // i.e. with the pose and the ground model of its blend → its newest pose on the new model)
+  // and re-blended at most once, which is what a new georeference (every pose and the ground
+  // move together) needs. Returns the number re-blended. With `reblend` false (or without
+  // enable_reblend) only later keyframes and re-blends use the new model; since each kept
+  // keyframe's footprint as blended is remembered, a later SetGroundModel still sees how far
+  // this one moved it (UpdateKeyframe measures the move of the pose alone).
+  int SetGroundModel(const HeightGrid& ground, const std::vector<std::pair<int64_t, Rigid3d>>& poses = {},
+                     bool reblend = true);
 
   // Writes every pending tile and refreshes mosaic.vrt; returns the tiles written. Listeners
   // fire once per tile, after its file is in place.
@@ -188,6 +193,14 @@ class MosaicSession {
   const MapPixelGrid& pixels() const { return pixels_; }
   const MapProjection& map() const { return *map_; }
   int level() const { return options_.level; }
+  // Options::reblend_threshold_px for the calls that follow (`run`: a coarser one while the
+  // flight goes on, the exact one for its final pass); false (unchanged) if px < 0 or not
+  // finite.
+  bool set_reblend_threshold_px(double px) {
+    if (!(px >= 0 && std::isfinite(px))) return false;
+    options_.reblend_threshold_px = px;
+    return true;
+  }
   size_t num_tiles() const { return blender_->num_tiles(); }
   size_t num_pending_tiles() const { return pending_.size(); }
   // Bytes of the kept source images in memory and their spill counters.
@@ -202,6 +215,7 @@ class MosaicSession {
     Rigid3d blended_pose;   // the pose its current contribution was rectified with
     Rigid3d latest_pose;    // the newest pose given (differs while below the threshold)
     cv::Vec3d gain{1, 1, 1};  // exposure gain it was first blended with, kept on re-blends
+    std::vector<Eigen::Vector2d> blended_footprint;  // FootprintSamples as rectified (that pose, that ground)
   };
   // Footprint samples per image axis for the re-blend threshold.
   static constexpr int kFootprintSamples = 9;

@@ -244,6 +244,42 @@ TEST_F(MosaicSessionTest, GroundChangeReblendsOnlyTheKeyframesItMoves) {
   EXPECT_EQ(session->summary().updates_reblended, n);
 }
 
+TEST_F(MosaicSessionTest, GroundChangesAreMeasuredFromWhereAKeyframeWasBlended) {
+  auto session = MakeSession(testing::MakeTempDir("session"), true);
+  for (int k = 0; k < 3; ++k) session->AddKeyframe(k, frames_[k], poses_[k]);
+  session->Flush();
+  auto terrace = [](double height_m) {
+    HeightGrid grid;
+    std::vector<HeightGrid::CellValue> cells;
+    for (int i = 4; i < 7; ++i) {
+      for (int j = -3; j < 3; ++j) cells.push_back({i, j, height_m});
+    }
+    grid.SetCellHeights(cells);
+    return grid;
+  };
+  // The terrace taken without re-blending (`run` during a flight): nothing is re-blended
+  // now, and a later model equal to it still re-blends what it moved since the blend.
+  EXPECT_EQ(session->SetGroundModel(terrace(4.0), {}, /*reblend=*/false), 0);
+  EXPECT_EQ(session->summary().updates_reblended, 0);
+  const int n = session->SetGroundModel(terrace(4.0));
+  EXPECT_GE(n, 1);
+  EXPECT_LE(n, 2);
+  // The terrace growing in steps each below the threshold (0.5 px ~ 5 cm of footprint here)
+  // adds up: the keyframes it moves are re-blended once the sum passes the threshold.
+  auto fresh = MakeSession(testing::MakeTempDir("session"), true);
+  for (int k = 0; k < 3; ++k) fresh->AddKeyframe(k, frames_[k], poses_[k]);
+  int total = 0;
+  for (double h = 0.02; h <= 0.4; h += 0.02) total += fresh->SetGroundModel(terrace(h));
+  EXPECT_GE(total, 1);
+  // UpdateKeyframe measures the pose's move alone: the same pose after a ground change
+  // taken without re-blending is no move; the next SetGroundModel re-blends it.
+  auto same = MakeSession(testing::MakeTempDir("session"), true);
+  same->AddKeyframe(2, frames_[2], poses_[2]);
+  same->SetGroundModel(terrace(4.0), {}, /*reblend=*/false);
+  EXPECT_EQ(same->UpdateKeyframe(2, poses_[2]).status, KeyframeReport::Status::kUnchanged);
+  EXPECT_EQ(same->SetGroundModel(terrace(4.0)), 1);
+}
+
 TEST_F(MosaicSessionTest, BadInputIsReportedNotCrashed) {
   auto session = MakeSession(testing::MakeTempDir("session"), true);
   EXPECT_EQ(session->AddKeyframe(0, cv::Mat(), poses_[0]).status, KeyframeReport::Status::kRejected);
