@@ -76,8 +76,12 @@ struct TimeSyncOptions {
   double max_t_vg_vif = 30.0;
   double max_t_vg_sigma_s = 0.25;  // ... its 1-sigma at most this, s
   // Maps whose keyframes are (nearly) collinear are not fitted (the rotation about the line is
-  // free): second / first singular value of the centred positions below this.
-  double min_planarity = 1e-3;
+  // free): second / first singular value of the centred positions below this. On a straight
+  // first lane the SLAM's noise alone gives 1e-3..1e-2, and the roll about the lane it then
+  // "determines" (and a t_vg that trades against it) is arbitrary: the default flight's
+  // `run` published t_vg -4.9 s, then +8.7 s (truth +2.5 s) and a mosaic rolled until cameras
+  // were under the ground. 0.05 is a cross-track spread of ~3 m on a 220 m lane.
+  double min_planarity = 0.05;
   std::optional<double> known_t_vg_s;  // photo folders: each photo carries its fix, t_vg = 0
   int max_iterations = 50;             // Ceres iterations per round, >= 1
 
