@@ -5,6 +5,7 @@ orthofuse_add_library(
     app_config.cc
     config_command.cc
     eval_command.cc
+    footprint_coverage.cc
     gps_synth_command.cc
     info_command.cc
     input_summary.cc
@@ -31,6 +32,7 @@ target_link_libraries(orthofuse PRIVATE orthofuse_app CLI11::CLI11)
 orthofuse_set_warnings(orthofuse)
 
 orthofuse_add_test(NAME app/app_config SRCS app_config_test.cc LINK orthofuse_app)
+orthofuse_add_test(NAME app/footprint_coverage SRCS footprint_coverage_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/cli SRCS cli_test.cc LINK orthofuse_app)
 if(ORTHOFUSE_BUILD_TESTS)
   set_tests_properties(app/cli PROPERTIES ENVIRONMENT

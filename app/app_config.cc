@@ -52,6 +52,10 @@ bool BlenderConfigOptions::Check(std::string* reason) const {
     *reason = "max_view_angle_deg: must be in (0, 85] degrees";
     return false;
   }
+  if (!(max_keyframe_overlap > 0 && max_keyframe_overlap <= 1)) {
+    *reason = "max_keyframe_overlap: must be in (0, 1]";
+    return false;
+  }
   return true;
 }
 
@@ -78,6 +82,7 @@ AppConfig LoadAppConfig(const std::string& path) {
   blender.Get("memory_budget_mb", &config.blender.memory_budget_mb);
   blender.Get("gain_compensation", &config.blender.gain_compensation);
   blender.Get("max_view_angle_deg", &config.blender.max_view_angle_deg);
+  blender.Get("max_keyframe_overlap", &config.blender.max_keyframe_overlap);
   blender.Validate(config.blender);
   LoadSlamOptions(root.Section("slam"), &config.slam);
   root.CheckNoUnknownKeys();

@@ -32,6 +32,10 @@ struct BlenderConfigOptions {
   int memory_budget_mb = 1024;       // tile pyramids + keyframe cache in memory, MiB, >= 1; the rest spills
   bool gain_compensation = true;     // match each keyframe's exposure to the mosaic under it
   double max_view_angle_deg = 50.0;  // rays farther than this from the ground normal are clipped, (0, 85]
+  // `run`: a keyframe is left out of the mosaic (a redundant view) when more than this
+  // fraction of the ground under the central half of its image is under the central half of
+  // blended keyframes already, (0, 1]; 1 blends every keyframe.
+  double max_keyframe_overlap = 0.8;
 
   bool Check(std::string* reason) const;  // reason starts with the field name
 };

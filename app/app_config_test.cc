@@ -46,6 +46,7 @@ TEST(AppConfig, DefaultYamlMatchesBuiltInDefaults) {
   EXPECT_EQ(file.blender.memory_budget_mb, built_in.blender.memory_budget_mb);
   EXPECT_EQ(file.blender.gain_compensation, built_in.blender.gain_compensation);
   EXPECT_EQ(file.blender.max_view_angle_deg, built_in.blender.max_view_angle_deg);
+  EXPECT_EQ(file.blender.max_keyframe_overlap, built_in.blender.max_keyframe_overlap);
   EXPECT_EQ(file.frames.reverse, built_in.frames.reverse);
   EXPECT_EQ(file.slam.working_max_side, built_in.slam.working_max_side);
   EXPECT_EQ(file.slam.orb.num_features, built_in.slam.orb.num_features);
@@ -68,6 +69,8 @@ TEST(AppConfig, RejectsUnknownKeysWrongTypesAndRanges) {
   EXPECT_EQ(ErrorOf("blender:\n  bands: 5\n"), "c.yaml:2: unknown key 'blender.bands'");
   EXPECT_EQ(ErrorOf("blender:\n  num_bands: 9\n"),
             "c.yaml:2: key 'blender.num_bands': must be in [1, 8], is 9");
+  EXPECT_EQ(ErrorOf("blender:\n  max_keyframe_overlap: 0\n"),
+            "c.yaml:2: key 'blender.max_keyframe_overlap': must be in (0, 1]");
   EXPECT_EQ(ErrorOf("slam:\n  x: 1\n"), "c.yaml:2: unknown key 'slam.x'");
   EXPECT_EQ(ErrorOf("slam:\n  features: 5\n"),
             "c.yaml:2: key 'slam.features': must be in [100, 20000]");

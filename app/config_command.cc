@@ -17,7 +17,8 @@ int RunConfig(const ConfigArgs& args) {
             << "  blender: " << config.blender.num_bands << " bands, memory budget "
             << config.blender.memory_budget_mb << " MiB, gain compensation "
             << (config.blender.gain_compensation ? "on" : "off") << ", view angle clip "
-            << config.blender.max_view_angle_deg << " deg\n";
+            << config.blender.max_view_angle_deg << " deg, keyframes overlapping more than "
+            << config.blender.max_keyframe_overlap << " left out (run)\n";
   return 0;
 }
 

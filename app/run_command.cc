@@ -16,6 +16,7 @@
 #include <set>
 #include <thread>
 
+#include "app/footprint_coverage.h"
 #include "app/input_summary.h"
 #include "app/session_files.h"
 #include "blender/mosaic_session.h"
@@ -64,20 +65,40 @@ GpsLog PickGpsLog(const RunArgs& args, const InputSummary& summary, const AppCon
 }
 
 // The back end: everything downstream of the SLAM, on its own thread. Keyframes wait (in
-// memory) until the first georeference is published; from then on each new keyframe is
-// blended at once (the live view), and re-blended when it has settled: local BA moves a
-// keyframe on every new keyframe while it is in the BA window, so its new pose (and its map
-// points, for the ground model) are taken once it has not moved for kSettleKeyframes new
-// keyframes. A new georeference re-poses every keyframe at once.
+// memory) until the first georeference is published, and each one until it has settled:
+// local BA moves a keyframe on every new keyframe while it is in the BA window, so it is
+// blended (and its map points go into the ground model) once it has not moved for
+// kSettleKeyframes new keyframes — one blend instead of a blend at once and a re-blend when
+// it leaves the window; the live view is kSettleKeyframes keyframes behind the SLAM. A
+// keyframe whose central ground is mostly in the mosaic's already (RedundantView,
+// blender.max_keyframe_overlap) is left out: on a video flight consecutive keyframes
+// overlap by 90 % and more, and blending each costs time (and a re-blend at every re-pose)
+// for little new ground. BA moving a blended keyframe later re-blends it once it has
+// settled again; a new georeference re-poses every keyframe at once.
 class Backend {
  public:
   static constexpr double kReposePx = 3.0;
   static constexpr int64_t kUpdateBatch = 10;
   static constexpr int64_t kSettleKeyframes = 5;
-  // The session's ground model is refreshed every kGroundBatch new keyframes (and at every
-  // re-pose): each refresh re-blends the keyframes whose footprints it moves, and refreshing
-  // at every batch re-blended ~40 keyframes each time on phantom3-village.
-  static constexpr int64_t kGroundBatch = 50;
+  // Re-blend thresholds (footprint move, mosaic px). While the flight goes on, a blended
+  // keyframe is re-blended when BA or a new georeference moves it by kLiveReblendPx; the
+  // session's ground model is refreshed every kUpdateBatch keyframes for the keyframes
+  // blended from then on, without re-blending the others for it. The final pass, at the
+  // final georeference and ground model, brings every keyframe to within kFinalReblendPx of
+  // where it belongs (MosaicSession measures from each keyframe's footprint as blended, so
+  // ground changes skipped during the flight are seen then). Re-blends during the flight are
+  // for the live view only; re-blending for the ground there moved 60-75 % of all keyframes
+  // at every refresh on phantom3-village (a keyframe is blended before the keyframes after
+  // it have triangulated the leading part of its footprint, which then moves by metres).
+  static constexpr double kLiveReblendPx = 3.0;
+  static constexpr double kFinalReblendPx = 1.0;
+  // Cell of the mosaic-coverage grid for RedundantView, mosaic px.
+  static constexpr double kCoverageCellPx = 4.0;
+  // RedundantView compares the central windows of the images (this fraction of the width and
+  // height): the blending weight favours image centres, and with whole footprints a third
+  // of the keyframes were kept on the default flight and PSNR against the truth fell from
+  // 24.2 to 22.7 dB, each ground point then seen mostly near some image's edge.
+  static constexpr double kCentralWindow = 0.5;
 
   Backend(const RunArgs& args, const AppConfig& config, const Camera& camera, std::vector<GpsFix> fixes,
           const LocalEnu& enu, int epsg, bool known_t_vg)
@@ -168,10 +189,18 @@ class Backend {
     final_s_ = Seconds(start, Clock::now());
   }
 
+  // keyframes.csv: every keyframe of a georeferenced map (also those left out of the mosaic
+  // as redundant views) at the final georeference; sync.json.
   void WriteOutputs(const std::string& out_dir) {
+    std::map<int, Sim3d> sims;
+    {
+      std::lock_guard<std::mutex> lock(sync_mutex_);
+      if (sync_->published().valid) sims = sync_->published().enu_from_local;
+    }
     std::vector<std::pair<TimestampNs, Rigid3d>> rows;
     for (const auto& [id, k] : keyframes_) {
-      if (k.in_mosaic) rows.push_back({k.t_ns, k.enu});
+      const auto s = sims.find(k.map_id);
+      if (s != sims.end()) rows.push_back({k.t_ns, s->second.TransformPose(k.local)});
     }
     std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     WriteKeyframesCsv(out_dir + "/keyframes.csv", rows, enu_);
@@ -189,6 +218,12 @@ class Backend {
     }
     if (session_) {
       s += "mosaic: " + session_->summary().BriefReport() + "\n";
+      if (redundant_ > 0) {
+        char line[128];
+        std::snprintf(line, sizeof(line), "  left out %lldx: redundant view (over %.0f %% of its central ground in the mosaic already)\n",
+                      static_cast<long long>(redundant_), 100.0 * config_.blender.max_keyframe_overlap);
+        s += line;
+      }
       for (const auto& [why, count] : session_->summary().rejected) s += "  rejected " + std::to_string(count) + "x: " + why + "\n";
     }
     s += "ground: " + ground_.BriefReport() + "\n";
@@ -214,6 +249,7 @@ class Backend {
     bool tried = false;  // AddKeyframe was called (and rejected unless in_mosaic)
     bool culled = false;
     bool points_in_ground = false;
+    bool redundant = false;  // left out of the mosaic: its ground is in the mosaic already
   };
 
   // Brings the mosaic up to date after a keyframe message (`new_keyframe`: a new one, else
@@ -264,6 +300,7 @@ class Backend {
     } else if (batch) {
       AddSettledGroundPoints(sims);
     }
+    if (final_pass) session_->set_reblend_threshold_px(kFinalReblendPx);
     std::vector<std::pair<int64_t, Rigid3d>> moved;
     for (auto& [id, k] : keyframes_) {
       auto s = sims.find(k.map_id);
@@ -271,13 +308,26 @@ class Backend {
       const Rigid3d enu_pose = s->second.TransformPose(k.local);
       if (!k.in_mosaic) {
         // A rejected keyframe (e.g. past the view-angle clip) is tried again only under a
-        // new georeference.
+        // new georeference; a new one waits until BA has settled it.
         if (k.tried && !sims_changed) continue;
+        if (!k.tried && !final_pass && !Settled(id)) continue;
+        // The last keyframes of the flight (blended in the final pass) are not tested: the
+        // mosaic ends where the flight does.
+        if (!k.tried && !final_pass && RedundantView(id, enu_pose)) {
+          k.redundant = true;
+          k.image.release();
+          ++redundant_;
+          continue;
+        }
         k.tried = true;
         const KeyframeReport r = session_->AddKeyframe(id, k.image, enu_pose);
         k.in_mosaic = r.status == KeyframeReport::Status::kBlended;
         k.enu = enu_pose;
-        if (k.in_mosaic) k.image.release();  // the session keeps its own copy for re-blends
+        if (k.in_mosaic) {
+          k.image.release();  // the session keeps its own copy for re-blends
+          if (coverage_) coverage_->Add(GroundFootprint(enu_pose));
+          last_moved_.erase(id);
+        }
         if (!k.in_mosaic) VLOG(1) << "keyframe " << id << " not blended: " << r.reason;
         if (k.in_mosaic && ++blended_ % 25 == 0) Progress();
       } else if ((sims_changed && (!k.culled || final_pass)) || (batch && Settled(id))) {
@@ -286,15 +336,70 @@ class Backend {
         last_moved_.erase(id);
       }
     }
-    // One pass: each keyframe is re-blended at most once, at its newest pose on the newest
-    // ground model, and only if its footprint moved.
     if (batch) {
-      if (sims_changed || new_keyframes_ % kGroundBatch == 0) session_ground_ = ground_.Snapshot();
-      const int n = session_->SetGroundModel(session_ground_, moved);
+      session_ground_ = ground_.Snapshot();
+      int n = 0;
+      if (sims_changed) {
+        // One pass: each keyframe is re-blended at most once, at its newest pose on the
+        // newest ground model, and only if its footprint moved.
+        n = session_->SetGroundModel(session_ground_, moved);
+      } else {
+        session_->SetGroundModel(session_ground_, {}, /*reblend=*/false);
+        for (const KeyframeReport& r : session_->UpdateKeyframes(moved)) {
+          n += r.status == KeyframeReport::Status::kBlended ? 1 : 0;
+        }
+      }
       VLOG(1) << "run: " << (sims_changed ? "re-pose" : "batch") << " after " << new_keyframes_ << " keyframes: "
               << moved.size() << " new poses, " << n << " re-blended";
     }
-    if (sims_changed) applied_ = sims;
+    if (sims_changed) {
+      applied_ = sims;
+      RebuildCoverage();
+    }
+  }
+
+  // The mosaic's ground (for RedundantView) from every blended keyframe's pose as it is now.
+  void RebuildCoverage() {
+    coverage_ = std::make_unique<FootprintCoverage>(kCoverageCellPx * session_->pixels().gsd_m);
+    for (const auto& [id, k] : keyframes_) {
+      if (k.in_mosaic) coverage_->Add(GroundFootprint(k.enu));
+    }
+  }
+
+  // The ground footprint of the keyframe's central window (kCentralWindow of the image's
+  // width and height, where its blending weight is high) at `enu_pose`: its corners' rays on
+  // the ground plane, ENU x-y; empty when a corner ray misses the ground or is clipped by the
+  // view angle (an oblique view: no redundancy test).
+  std::vector<cv::Point2f> GroundFootprint(const Rigid3d& enu_pose) const {
+    const GroundPlane& plane = ground_.fallback();
+    const double cos_clip = std::cos(config_.blender.max_view_angle_deg * M_PI / 180.0);
+    const double cx = 0.5 * (camera_.width() - 1.0), cy = 0.5 * (camera_.height() - 1.0);
+    const double dx = kCentralWindow * cx, dy = kCentralWindow * cy;
+    std::vector<cv::Point2f> corners;
+    for (const Eigen::Vector2d& px : {Eigen::Vector2d(cx - dx, cy - dy), Eigen::Vector2d(cx + dx, cy - dy),
+                                      Eigen::Vector2d(cx + dx, cy + dy), Eigen::Vector2d(cx - dx, cy + dy)}) {
+      const Eigen::Vector3d ray = (enu_pose.rotation * camera_.Unproject(px)).normalized();
+      const double down = -plane.normal_in_enu.dot(ray);
+      if (down < cos_clip) return {};
+      const double t = plane.DistanceTo(enu_pose.translation) / down;
+      if (t <= 0) return {};
+      const Eigen::Vector3d p = enu_pose.translation + t * ray;
+      corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    }
+    return corners;
+  }
+
+  // True if more than max_keyframe_overlap of keyframe `id`'s footprint at `enu_pose` is
+  // ground the mosaic has already.
+  bool RedundantView(int64_t id, const Rigid3d& enu_pose) const {
+    const double max_overlap = config_.blender.max_keyframe_overlap;
+    if (max_overlap >= 1.0 || !coverage_) return false;
+    const std::vector<cv::Point2f> f = GroundFootprint(enu_pose);
+    if (f.empty()) return false;
+    const double covered = coverage_->CoveredFraction(f);
+    if (covered <= max_overlap) return false;
+    VLOG(1) << "keyframe " << id << " left out: " << 100.0 * covered << " % of its footprint is in the mosaic";
+    return true;
   }
 
   // True if keyframe `id` came or was moved by BA, and has been left alone since for
@@ -363,11 +468,13 @@ class Backend {
     options.gain.enabled = config_.blender.gain_compensation;
     options.ortho.max_view_angle_deg = config_.blender.max_view_angle_deg;
     options.enable_reblend = true;  // BA and the georeference move keyframes later
-    // A keyframe is re-blended when its footprint moves by a mosaic pixel: GPS-held poses
-    // jitter by tenths of a metre, and a 0.5 px threshold re-blended for that jitter.
-    options.reblend_threshold_px = 1.0;
+    // A keyframe is re-blended when its footprint moves by kLiveReblendPx (kFinalReblendPx
+    // in the final pass): GPS-held poses jitter by tenths of a metre, and a 0.5 px threshold
+    // re-blended for that jitter.
+    options.reblend_threshold_px = kLiveReblendPx;
     session_ground_ = ground_.Snapshot();
     session_ = std::make_unique<MosaicSession>(args_.out_dir, camera_, enu_, epsg_, grid, session_ground_, options);
+    coverage_ = std::make_unique<FootprintCoverage>(kCoverageCellPx * session_->pixels().gsd_m);
     std::printf("run: georeferenced after %zu keyframes; mosaic level %d (%.3f m/px), EPSG:%d\n", keyframes_.size(),
                 options.level, grid.GsdM(options.level), epsg_);
     std::fflush(stdout);
@@ -395,6 +502,8 @@ class Backend {
   HeightGrid ground_;
   HeightGrid session_ground_;  // the snapshot the session rectifies with
   int64_t blended_ = 0;
+  int64_t redundant_ = 0;  // keyframes left out of the mosaic as redundant views
+  std::unique_ptr<FootprintCoverage> coverage_;  // ground of the blended keyframes (after StartSession)
   bool hold_mosaic_ = false;
   double busy_s_ = 0;   // in Handle()
   double final_s_ = 0;  // in Finish()

@@ -37,6 +37,10 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
                            # least recently used spill to SESSION/spill and come back on demand
   gain_compensation: true  # match each keyframe's exposure to the mosaic already under it
   max_view_angle_deg: 50.0 # clip rays farther than this from the ground normal, degrees (0, 85]
+  max_keyframe_overlap: 0.8  # orthofuse run: a keyframe is left out of the mosaic (a redundant view,
+                             # counted) when more than this fraction of the ground under the
+                             # central half of its image is under the central half of blended
+                             # ones already, (0, 1]; 1 blends every keyframe
 
 slam:                  # the feature SLAM of `orthofuse run` (monocular, ORB + Ceres local BA)
   working_max_side: 960    # frames are undistorted and downscaled so the longest side is at most this, px [160, 4096]
