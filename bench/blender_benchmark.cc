@@ -11,6 +11,7 @@
 //
 // Every mode prints "bench: key=value" lines; times are wall clock (steady_clock), medians.
 #include <sys/resource.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -66,6 +67,15 @@ double Sum(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x;
   return s;
+}
+
+// CPU time of this thread, ms: unlike the wall clock, it does not count the time other
+// processes hold the core (this machine is shared), though cache and memory contention
+// still show.
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
 
 double PeakRssMb() {
@@ -256,15 +266,19 @@ int RunOrthofuse(const Setup& s, int memory_budget_mb, bool keep_keyframes, cons
   options.tile.tile_size_px = kTilePx;
   TiledBlender blender(options);
   std::map<TileKey, cv::Mat> mosaic;  // the up-to-date mosaic: every collapsed tile
-  std::vector<double> step_ms, dirty;
+  std::vector<double> step_ms, add_ms, cpu_ms, dirty;
   for (int i = 0; i < s.count; ++i) {
     const Patch p = ReadPatch(PatchPath(s.patches, i));  // not timed
+    const double c0 = ThreadCpuMs();
     const auto t0 = Clock::now();
     blender.AddKeyframe(i, p.bgr, p.weight, p.offset);
+    const auto t1 = Clock::now();
     const std::vector<TileKey> keys = blender.TakeDirtyTiles();
     for (const TileKey& key : keys) mosaic[key] = blender.CollapseTile(key.col, key.row);
     benchmark::ClobberMemory();
     step_ms.push_back(Ms(t0, Clock::now()));
+    cpu_ms.push_back(ThreadCpuMs() - c0);
+    add_ms.push_back(Ms(t0, t1));
     dirty.push_back(static_cast<double>(keys.size()));
   }
   const double rss = PeakRssMb();
@@ -273,6 +287,8 @@ int RunOrthofuse(const Setup& s, int memory_budget_mb, bool keep_keyframes, cons
   Say("step_ms_median", Quantile(step_ms, 0.5));
   Say("step_ms_p90", Quantile(step_ms, 0.9));
   Say("step_ms_max", Quantile(step_ms, 1.0));
+  Say("add_ms_median", Quantile(add_ms, 0.5));  // AddKeyframe alone; the rest is collapse
+  Say("step_cpu_ms_median", Quantile(cpu_ms, 0.5));  // thread CPU time of the same steps
   Say("total_s", Sum(step_ms) / 1000);
   Say("dirty_tiles_median", Quantile(dirty, 0.5));
   Say("tiles", static_cast<double>(blender.num_tiles()));

@@ -136,7 +136,27 @@ cv::Mat MosaicSession::MosaicUnder(const cv::Rect& rect) const {
 
 void MosaicSession::CollapseIntoPending(const std::vector<TileKey>& keys) {
   for (const TileKey& key : keys) pending_[key] = blender_->CollapseTile(key.col, key.row);
+  ReservePendingBytes();
 }
+
+// The pending tiles (~100 MB between two writes on a survey) and the rectified patch being
+// blended (the largest so far, ~40 MB at 1080p: it is held while the tiles are at their
+// budget) count against the memory budget: the blender's tiles get the budget minus them.
+void MosaicSession::ReservePendingBytes() {
+  size_t bytes = max_patch_bytes_;
+  for (const auto& [key, bgra] : pending_) bytes += bgra.total() * bgra.elemSize();
+  blender_->SetReservedBytes(bytes);
+}
+
+namespace {
+size_t PatchBytes(const OrthoPatch& p) {
+  size_t bytes = 0;
+  for (const cv::Mat* m : {&p.bgr, &p.weight, &p.valid, &p.cos_incidence, &p.centre_radius}) {
+    bytes += m->total() * m->elemSize();
+  }
+  return bytes;
+}
+}  // namespace
 
 KeyframeReport MosaicSession::AddKeyframe(int64_t id, const cv::Mat& image, const Rigid3d& world_from_cam) {
   KeyframeReport report;
@@ -164,6 +184,10 @@ KeyframeReport MosaicSession::AddKeyframe(int64_t id, const cv::Mat& image, cons
     return report;
   }
   OrthoPatch& patch = report.patch;
+  if (PatchBytes(patch) > max_patch_bytes_) {
+    max_patch_bytes_ = PatchBytes(patch);
+    ReservePendingBytes();
+  }
   // Exposure: match the keyframe to what is already blended where they overlap.
   report.gain = EstimateGain(patch.bgr, patch.valid, MosaicUnder(cv::Rect(patch.offset_px, patch.bgr.size())),
                              options_.gain);
@@ -335,14 +359,21 @@ int64_t MosaicSession::Flush() {
     events.push_back(std::move(e));
   }
   pending_.clear();
+  ReservePendingBytes();
   writer_->UpdateVrt();
   summary_.tile_writes += static_cast<int64_t>(events.size());
   // After the VRT, so that a listener sees tile and mosaic.vrt consistent.
   for (const TileEvent& e : events) {
     for (const auto& [handle, listener] : listeners_) listener(e);
   }
-  VLOG(1) << "MosaicSession: wrote " << events.size() << " tiles";
-  return static_cast<int64_t>(events.size());
+  // The written tiles' buffers (unless a listener keeps them) go back to the system: the
+  // blender's tiles, mapped outside the heap, now grow into their share of the budget, and
+  // the freed heap pages would otherwise stay resident beside them.
+  const size_t written = events.size();
+  events.clear();
+  if (written > 0) ReleaseFreedMemory();
+  VLOG(1) << "MosaicSession: wrote " << written << " tiles";
+  return static_cast<int64_t>(written);
 }
 
 int MosaicSession::AddTileListener(std::function<void(const TileEvent&)> listener) {

@@ -24,8 +24,10 @@
 //   session.SetGroundModel(height_grid.Snapshot());
 //   session.Flush();                                     // all dirty tiles + mosaic.vrt
 //
-// Memory: tile pyramids (and, with enable_reblend, the keyframe cache and the source images)
-// stay under Options::memory_budget_mb, the least-recently-used spilled to <session>/spill.
+// Memory: tile pyramids (and, with enable_reblend, the keyframe cache and the source images),
+// the blender's working buffers, the collapsed tiles waiting to be written and the largest
+// rectified patch stay under Options::memory_budget_mb, the least-recently-used tiles
+// spilled to <session>/spill.
 // Without enable_reblend nothing of a keyframe is kept once it is blended.
 //
 // Errors: a bad option or session folder throws InputError at construction; a keyframe that
@@ -225,6 +227,9 @@ class MosaicSession {
   std::vector<TileKey> Blend(int64_t id, const OrthoPatch& patch, bool update);
   // Collapses `keys` into pending_ (what a viewer gets at once).
   void CollapseIntoPending(const std::vector<TileKey>& keys);
+  // Tells the blender the bytes of pending_ plus max_patch_bytes_, which count against the
+  // memory budget.
+  void ReservePendingBytes();
   // Re-rectifies and re-blends kept keyframe `id` at `pose` (its tiles go to pending_).
   KeyframeReport Reblend(int64_t id, const Rigid3d& pose);
   // UpdateKeyframe without writing.
@@ -252,6 +257,7 @@ class MosaicSession {
   std::map<int, std::function<void(const TileEvent&)>> listeners_;
   int next_listener_ = 1;
   int64_t added_since_flush_ = 0;
+  size_t max_patch_bytes_ = 0;  // largest rectified patch so far (counted in the budget)
   MosaicSessionSummary summary_;
 };
 

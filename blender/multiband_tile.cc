@@ -3,10 +3,16 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
+#include <new>
 
 #include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
+#if defined(__linux__)
+#include <sys/mman.h>
+#include <unistd.h>
+#endif
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -80,6 +86,18 @@ bool Streamable(const cv::Mat& m) {
          reinterpret_cast<uintptr_t>(m.data) % 16 == 0;
 }
 
+#if defined(__SSE2__)
+// One 8-bit BGR pixel as floats (B, G, R, 1) from the 4 bytes at `p` (the 4th, the next
+// pixel's B, is replaced by 1; the caller makes sure it is readable).
+inline __m128 LoadBgr1(const uchar* p) {
+  int32_t bytes;
+  std::memcpy(&bytes, p, 4);
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i v = _mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(bytes), zero), zero);
+  return Select(ColourMask(), _mm_cvtepi32_ps(v), _mm_set1_ps(1.0f));
+}
+#endif
+
 // Level 0 of the pyramid inside `inner`: (I·w for B, G, R; w).
 template <typename T>
 void Premultiply(const cv::Mat& bgr, const cv::Mat& weight, const cv::Rect& inner,
@@ -92,9 +110,13 @@ void Premultiply(const cv::Mat& bgr, const cv::Mat& weight, const cv::Rect& inne
     for (int x = 0; x < bgr.cols; ++x) {
       const float wx = std::max(w[x], 0.0f);
 #if defined(__SSE2__)
-      const __m128 pixel = _mm_set_ps(1.0f, static_cast<float>(in[3 * x + 2]),
-                                      static_cast<float>(in[3 * x + 1]),
-                                      static_cast<float>(in[3 * x + 0]));
+      // 8-bit: four bytes at once (not for the row's last pixel, whose 4th byte may lie
+      // past the image); the same exact integer-to-float values as the scalar path.
+      const __m128 pixel =
+          sizeof(T) == 1 && x + 1 < bgr.cols
+              ? LoadBgr1(reinterpret_cast<const uchar*>(in + 3 * x))
+              : _mm_set_ps(1.0f, static_cast<float>(in[3 * x + 2]),
+                           static_cast<float>(in[3 * x + 1]), static_cast<float>(in[3 * x + 0]));
       Store(out + 4 * x, _mm_mul_ps(pixel, _mm_set1_ps(wx)), stream);  // lane 3: 1·w = w
 #else
       out[4 * x + 0] = in[3 * x + 0] * wx;
@@ -194,14 +216,7 @@ bool ValidPatch(const cv::Mat& bgr, const cv::Mat& weight, int num_bands) {
 
 }  // namespace
 
-const ContributionPyramid& PyramidBuilder::Build(const cv::Mat& bgr, const cv::Mat& weight,
-                                                 cv::Point offset_px, int num_bands) {
-  pyramid_.bands.clear();
-  if (!ValidPatch(bgr, weight, num_bands)) {
-    LOG(WARNING) << "BuildContributionPyramid: need CV_8UC3/CV_32FC3 + CV_32FC1 of one size"
-                 << " and 1..8 bands; got types " << bgr.type() << ", " << weight.type();
-    return pyramid_;
-  }
+cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands) {
   // Aligning to q = 2^(B-1) makes every band an exact halving on the global band grid. The
   // margin keeps the coarse weight tails (they spread < 2 coarse px past the patch) plus a
   // ring of >= 2 empty coarse px, so that pyrUp's border reflection here reads the same
@@ -209,41 +224,142 @@ const ContributionPyramid& PyramidBuilder::Build(const cv::Mat& bgr, const cv::M
   const int q = 1 << (num_bands - 1);
   const int margin = kMarginCoarsePx * q;
   const int x0 = FloorTo(offset_px.x - margin, q), y0 = FloorTo(offset_px.y - margin, q);
-  const int x1 = CeilTo(offset_px.x + bgr.cols + margin, q);
-  const int y1 = CeilTo(offset_px.y + bgr.rows + margin, q);
-  pyramid_.region_px = cv::Rect(x0, y0, x1 - x0, y1 - y0);
+  const int x1 = CeilTo(offset_px.x + size.width + margin, q);
+  const int y1 = CeilTo(offset_px.y + size.height + margin, q);
+  return cv::Rect(x0, y0, x1 - x0, y1 - y0);
+}
 
+bool PyramidBuilder::Start(const cv::Mat& bgr, const cv::Mat& weight, cv::Point offset_px,
+                           int num_bands) {
+  pyramid_.bands.clear();
+  bgr_ = weight_ = filled1_ = cv::Mat();
+  if (!ValidPatch(bgr, weight, num_bands)) {
+    LOG(WARNING) << "BuildContributionPyramid: need CV_8UC3/CV_32FC3 + CV_32FC1 of one size"
+                 << " and 1..8 bands; got types " << bgr.type() << ", " << weight.type();
+    return false;
+  }
+  pyramid_.region_px = ContributionRegion(bgr.size(), offset_px, num_bands);
+  inner_ = cv::Rect(offset_px - pyramid_.region_px.tl(), bgr.size());
   // Each band is computed in place over its Gaussian level (no longer needed once every
   // coarser level exists), which saves a buffer as large as the pyramid.
   gauss_storage_.resize(num_bands);
-  std::vector<cv::Mat> gauss(num_bands);
-  cv::Size size = pyramid_.region_px.size();
-  for (int b = 0; b < num_bands; ++b, size = cv::Size(size.width / 2, size.height / 2)) {
-    gauss[b] = View(&gauss_storage_[b], size);
-    pyramid_.bands.push_back(gauss[b]);
-  }
-  const cv::Rect inner(offset_px - cv::Point(x0, y0), bgr.size());
-  ZeroOutside(inner, &gauss[0]);
-  if (bgr.depth() == CV_8U) {
-    Premultiply<uchar>(bgr, weight, inner, &gauss[0]);
-  } else {
-    Premultiply<float>(bgr, weight, inner, &gauss[0]);
-  }
-  for (int b = 1; b < num_bands; ++b) cv::pyrDown(gauss[b - 1], gauss[b], gauss[b].size());
+  pyramid_.bands.resize(num_bands);
+  return true;
+}
+
+cv::Mat PyramidBuilder::BandPasses(int last) {
   // Coarse to fine: band b = (N_b - up(N_{b+1})) · G_b(w), N = filled normalised colour.
+  const int top = pyramid_.num_bands() - 1;
   cv::Mat coarser;
-  for (int b = num_bands - 1; b >= 0; --b) {
-    cv::Mat filled = b > 0 ? View(&filled_storage_[b % 2], gauss[b].size()) : cv::Mat();
-    if (b == num_bands - 1) {
-      BandPass(gauss[b], nullptr, b > 0 ? &filled : nullptr, &pyramid_.bands[b]);
+  for (int b = top; b >= last; --b) {
+    cv::Mat& band = pyramid_.bands[b];  // holds the Gaussian level, overwritten in place
+    cv::Mat filled = b > 0 ? View(&filled_storage_[b % 2], band.size()) : cv::Mat();
+    if (b == top) {
+      BandPass(band, nullptr, b > 0 ? &filled : nullptr, &band);
     } else {
-      cv::Mat up = View(&up_storage_, gauss[b].size());
+      cv::Mat up = View(&up_storage_, band.size());
       cv::pyrUp(coarser, up, up.size());
-      BandPass(gauss[b], &up, b > 0 ? &filled : nullptr, &pyramid_.bands[b]);
+      BandPass(band, &up, b > 0 ? &filled : nullptr, &band);
     }
     coarser = filled;
   }
+  return coarser;
+}
+
+const ContributionPyramid& PyramidBuilder::Build(const cv::Mat& bgr, const cv::Mat& weight,
+                                                 cv::Point offset_px, int num_bands) {
+  if (!Start(bgr, weight, offset_px, num_bands)) return pyramid_;
+  cv::Size size = pyramid_.region_px.size();
+  for (int b = 0; b < num_bands; ++b, size = cv::Size(size.width / 2, size.height / 2)) {
+    pyramid_.bands[b] = View(&gauss_storage_[b], size);
+  }
+  std::vector<cv::Mat>& gauss = pyramid_.bands;
+  ZeroOutside(inner_, &gauss[0]);
+  if (bgr.depth() == CV_8U) {
+    Premultiply<uchar>(bgr, weight, inner_, &gauss[0]);
+  } else {
+    Premultiply<float>(bgr, weight, inner_, &gauss[0]);
+  }
+  for (int b = 1; b < num_bands; ++b) cv::pyrDown(gauss[b - 1], gauss[b], gauss[b].size());
+  BandPasses(0);
   return pyramid_;
+}
+
+// Rows of band 1 per strip of Gauss1ByStrips and rows of band 0 per strip of
+// ForEachBand0Strip: a strip of a 1080p region's level 0 is ~0.6 MB, in the L2/L3 cache; the
+// recomputed context rows (2 of 32 level-0 rows, 2 of 16 band-1 rows for pyrUp) cost ~12 %.
+constexpr int kDownStripRows = 16;
+constexpr int kBandStripRows = 16;
+
+void PyramidBuilder::PremultiplyRows(int y0, cv::Mat* out) const {
+  const cv::Rect in = inner_ & cv::Rect(0, y0, out->cols, out->rows);
+  if (in.empty()) {
+    out->setTo(cv::Scalar::all(0));
+    return;
+  }
+  const cv::Rect local = in - cv::Point(0, y0);
+  ZeroOutside(local, out);
+  const cv::Rect src = in - inner_.tl();
+  if (bgr_.depth() == CV_8U) {
+    Premultiply<uchar>(bgr_(src), weight_(src), local, out);
+  } else {
+    Premultiply<float>(bgr_(src), weight_(src), local, out);
+  }
+}
+
+// pyrDown's output row i reads input rows 2i-2..2i+2 (reflected at the borders), so band-1
+// rows [a, b) are exact from level-0 rows [2a-2, 2b+2) clamped to the region; the extra
+// output rows at an inner strip edge (which reflect) are dropped.
+void PyramidBuilder::Gauss1ByStrips(cv::Mat* gauss1) {
+  const int h = pyramid_.region_px.height, w = pyramid_.region_px.width;
+  for (int a = 0; a < gauss1->rows; a += kDownStripRows) {
+    const int b = std::min(a + kDownStripRows, gauss1->rows);
+    const int s0 = std::max(0, 2 * a - 2), s1 = std::min(h, 2 * b + 2);  // both even
+    cv::Mat level0 = View(&strip_storage_, cv::Size(w, s1 - s0));
+    PremultiplyRows(s0, &level0);
+    cv::Mat down = View(&down_storage_, cv::Size(w / 2, (s1 - s0) / 2));
+    cv::pyrDown(level0, down, down.size());
+    down.rowRange(a - s0 / 2, b - s0 / 2).copyTo(gauss1->rowRange(a, b));
+  }
+}
+
+const ContributionPyramid& PyramidBuilder::BuildCoarse(const cv::Mat& bgr, const cv::Mat& weight,
+                                                       cv::Point offset_px, int num_bands) {
+  if (num_bands < 2 || !Start(bgr, weight, offset_px, num_bands)) {
+    pyramid_.bands.clear();
+    return pyramid_;
+  }
+  bgr_ = bgr;
+  weight_ = weight;
+  cv::Size size = pyramid_.region_px.size();
+  for (int b = 0; b < num_bands; ++b, size = cv::Size(size.width / 2, size.height / 2)) {
+    if (b > 0) pyramid_.bands[b] = View(&gauss_storage_[b], size);
+  }
+  std::vector<cv::Mat>& gauss = pyramid_.bands;
+  Gauss1ByStrips(&gauss[1]);
+  for (int b = 2; b < num_bands; ++b) cv::pyrDown(gauss[b - 1], gauss[b], gauss[b].size());
+  filled1_ = BandPasses(1);
+  return pyramid_;
+}
+
+// Band 0 = BandPass(level 0, pyrUp(filled colour of band 1)). pyrUp's output rows 2i, 2i+1
+// read input rows i-1..i+1, so band-0 rows [y0, y1) are exact from band-1 rows
+// [y0/2 - 1, y1/2 + 1) clamped; level 0 is recomputed from the patch (Premultiply is the
+// same arithmetic as in Build()).
+void PyramidBuilder::ForEachBand0Strip(const std::function<void(const cv::Mat& rows, int y)>& add) {
+  if (filled1_.empty()) return;
+  const int h = pyramid_.region_px.height, w = pyramid_.region_px.width;
+  for (int y0 = 0; y0 < h; y0 += kBandStripRows) {
+    const int y1 = std::min(y0 + kBandStripRows, h);  // even: h and the strip height are
+    cv::Mat band = View(&strip_storage_, cv::Size(w, y1 - y0));
+    PremultiplyRows(y0, &band);
+    const int i0 = std::max(0, y0 / 2 - 1), i1 = std::min(filled1_.rows, y1 / 2 + 1);
+    cv::Mat up = View(&up_storage_, cv::Size(w, 2 * (i1 - i0)));
+    cv::pyrUp(filled1_.rowRange(i0, i1), up, up.size());
+    const cv::Mat up_rows = up.rowRange(y0 - 2 * i0, y1 - 2 * i0);
+    BandPass(band, &up_rows, nullptr, &band);
+    add(band, y0);
+  }
 }
 
 namespace {
@@ -251,7 +367,8 @@ size_t Bytes(const cv::Mat& m) { return m.total() * m.elemSize(); }
 }  // namespace
 
 size_t PyramidBuilder::MemoryBytes() const {
-  size_t bytes = Bytes(filled_storage_[0]) + Bytes(filled_storage_[1]) + Bytes(up_storage_);
+  size_t bytes = Bytes(filled_storage_[0]) + Bytes(filled_storage_[1]) + Bytes(up_storage_) +
+                 Bytes(strip_storage_) + Bytes(down_storage_);
   for (const cv::Mat& m : gauss_storage_) bytes += Bytes(m);
   return bytes;
 }
@@ -298,6 +415,38 @@ int MultibandTile::ApronPx(int num_bands) {
   return CeilTo((1 << num_bands) - 2, q);
 }
 
+#if defined(__linux__)
+// MAP_POPULATE: the block is written at once (accumulated into or read from a spill file),
+// so its pages are faulted in by one call instead of one fault per page (two for a page first
+// read, then written). Should the mapping fail (e.g. vm.max_map_count reached with a huge
+// budget), the block comes from the heap instead.
+MultibandTile::Block::Block(size_t n) {
+  const size_t page = static_cast<size_t>(::sysconf(_SC_PAGESIZE));
+  bytes = (n + page - 1) / page * page;
+  void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
+  if (p == MAP_FAILED) {
+    mapped = false;
+    p = std::calloc(bytes, 1);
+    if (!p) throw std::bad_alloc();
+  }
+  data = static_cast<float*>(p);
+}
+MultibandTile::Block::~Block() {
+  if (!data) return;
+  if (mapped) {
+    ::munmap(data, bytes);
+  } else {
+    std::free(data);
+  }
+}
+#else
+MultibandTile::Block::Block(size_t n) : bytes(n), mapped(false) {
+  data = static_cast<float*>(std::calloc(n, 1));
+  if (!data) throw std::bad_alloc();
+}
+MultibandTile::Block::~Block() { std::free(data); }
+#endif
+
 MultibandTile::MultibandTile(const Options& options, cv::Point origin_px) : options_(options) {
   std::string reason;
   CHECK(options_.Check(&reason)) << reason;
@@ -307,9 +456,15 @@ MultibandTile::MultibandTile(const Options& options, cv::Point origin_px) : opti
   const int apron = ApronPx(options_.num_bands);
   extended_px_ = cv::Rect(origin_px.x - apron, origin_px.y - apron,
                           options_.tile_size_px + 2 * apron, options_.tile_size_px + 2 * apron);
+  size_t floats = 0;
+  for (int b = 0; b < options_.num_bands; ++b) floats += 4 * AtBand(extended_px_, b).area();
+  block_ = Block(floats * sizeof(float));
   acc_.resize(options_.num_bands);
+  float* data = block_.data;
   for (int b = 0; b < options_.num_bands; ++b) {
-    acc_[b] = cv::Mat::zeros(AtBand(extended_px_, b).size(), CV_32FC4);
+    const cv::Size size = AtBand(extended_px_, b).size();
+    acc_[b] = cv::Mat(size, CV_32FC4, data);
+    data += 4 * static_cast<size_t>(size.area());
   }
 }
 
@@ -330,28 +485,31 @@ bool MultibandTile::AddPyramid(const ContributionPyramid& pyramid, double sign) 
   if (pyramid.num_bands() != options_.num_bands) return false;
   if ((pyramid.region_px & extended_px_).empty()) return false;
   for (int b = 0; b < options_.num_bands; ++b) {
-    const cv::Rect ext = AtBand(extended_px_, b);
-    const cv::Rect src = AtBand(pyramid.region_px, b);
-    const cv::Rect common = ext & src;
-    if (common.empty()) continue;
-    cv::Mat acc = acc_[b](common - ext.tl());
-    const cv::Mat in = pyramid.bands[b](common - src.tl());
-    if (sign == 1.0) {
-      cv::add(acc, in, acc);
-    } else if (sign == -1.0) {
-      cv::subtract(acc, in, acc);
-    } else {
-      cv::scaleAdd(in, sign, acc, acc);
-    }
+    if (pyramid.bands[b].empty()) continue;
+    AddToBand(b, pyramid.bands[b], AtBand(pyramid.region_px, b).tl(), sign);
   }
   num_contributions_ += sign > 0 ? 1 : -1;
   return true;
 }
 
+void MultibandTile::AddToBand(int b, const cv::Mat& rows, cv::Point tl_px, double sign) {
+  const cv::Rect ext = AtBand(extended_px_, b);
+  const cv::Rect src(tl_px, rows.size());
+  const cv::Rect common = ext & src;
+  if (common.empty()) return;
+  cv::Mat acc = acc_[b](common - ext.tl());
+  const cv::Mat in = rows(common - src.tl());
+  if (sign == 1.0) {
+    cv::add(acc, in, acc);
+  } else if (sign == -1.0) {
+    cv::subtract(acc, in, acc);
+  } else {
+    cv::scaleAdd(in, sign, acc, acc);
+  }
+}
+
 size_t MultibandTile::MemoryBytes() const {
-  size_t bytes = sizeof(*this);
-  for (const cv::Mat& a : acc_) bytes += a.total() * a.elemSize();
-  return bytes;
+  return sizeof(*this) + block_.bytes + acc_.capacity() * sizeof(cv::Mat);
 }
 
 bool MultibandTile::Serialize(const std::string& path, std::string* error,
@@ -363,30 +521,29 @@ bool MultibandTile::Serialize(const std::string& path, std::string* error,
   return *bytes >= 0;
 }
 
+// The bands are read straight into the new tile's block: no second copy of the tile, and
+// no buffers of five different sizes to come and go on the heap.
 std::unique_ptr<MultibandTile> MultibandTile::Deserialize(const std::string& path,
                                                           const Options& options,
                                                           std::string* error, int64_t* bytes) {
+  *bytes = -1;
   std::vector<int64_t> h;
-  std::vector<cv::Mat> acc;
-  *bytes = ReadSpillFile(path, 5, &h, &acc, error);
-  if (*bytes < 0) return nullptr;
+  SpillFileReader reader;
+  if (!reader.Open(path, 5, &h, error)) return nullptr;
   const int q = 1 << (options.num_bands - 1);
   if (h[0] != options.num_bands || h[1] != options.tile_size_px || h[2] % q || h[3] % q ||
-      acc.size() != static_cast<size_t>(options.num_bands)) {
+      reader.num_mats() != options.num_bands) {
     *error = path + ": tile does not match the blender's options (bands " + std::to_string(h[0]) +
              ", size " + std::to_string(h[1]) + ")";
     return nullptr;
   }
   auto tile = std::make_unique<MultibandTile>(
       options, cv::Point(static_cast<int>(h[2]), static_cast<int>(h[3])));
-  for (size_t b = 0; b < acc.size(); ++b) {
-    if (acc[b].type() != CV_32FC4 || acc[b].size() != tile->acc_[b].size()) {
-      *error = path + ": band " + std::to_string(b) + " has the wrong size or type";
-      return nullptr;
-    }
+  for (cv::Mat& band : tile->acc_) {
+    if (!reader.ReadMat(&band, error)) return nullptr;
   }
-  tile->acc_ = std::move(acc);
   tile->num_contributions_ = static_cast<int>(h[4]);
+  *bytes = reader.bytes_read();
   return tile;
 }
 

@@ -22,8 +22,10 @@
 // Thread-safety: none; a tile is used from one thread (the blender thread).
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -36,7 +38,8 @@ struct ContributionPyramid {
   // Level-0 region covered (mosaic px); x, y, width, height are multiples of 2^(B-1).
   cv::Rect region_px;
   // bands[b]: CV_32FC4, size region_px.size() / 2^b; channels (L_b·G_b(w) for B, G, R;
-  // G_b(w)). The last band holds the Gaussian residual instead of a Laplacian.
+  // G_b(w)). The last band holds the Gaussian residual instead of a Laplacian. bands[0] is
+  // empty after PyramidBuilder::BuildCoarse() (band 0 then comes in strips).
   std::vector<cv::Mat> bands;
   // Number of bands B.
   int num_bands() const { return static_cast<int>(bands.size()); }
@@ -52,6 +55,10 @@ struct ContributionPyramid {
 ContributionPyramid BuildContributionPyramid(const cv::Mat& bgr, const cv::Mat& weight,
                                              cv::Point offset_px, int num_bands);
 
+// Level-0 region (mosaic px) of the pyramid of a patch of `size` at `offset_px` with
+// `num_bands` (1..8) bands: the patch plus the context margin, aligned to 2^(B-1).
+cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands);
+
 // Builds contribution pyramids into buffers it keeps and reuses, so that a stream of
 // keyframe patches does not allocate (and page-fault) fresh buffers each time. The returned
 // pyramid is valid until the next Build(); copy it (clone its bands) to keep it.
@@ -61,14 +68,41 @@ class PyramidBuilder {
   // As BuildContributionPyramid(), into this builder's buffers.
   const ContributionPyramid& Build(const cv::Mat& bgr, const cv::Mat& weight,
                                    cv::Point offset_px, int num_bands);
-  // Bytes of the buffers kept (they grow to the largest patch seen, ~100 MB for a 1080p
-  // keyframe at native GSD with 5 bands).
+  // As Build(), without band 0: bands[0] is left empty, and band 0 is produced afterwards,
+  // a few rows at a time, by ForEachBand0Strip(), so that neither band 0 nor the Gaussian
+  // level and the upsampled colour it comes from are ever held whole (the three largest
+  // buffers of Build(), ~40 MB each for a 1080p keyframe): each band-0 pixel goes from the
+  // 8-bit patch into the tiles while it is in the cache. Bit-identical to Build(). Needs
+  // num_bands >= 2 (returns an empty pyramid otherwise); `bgr` and `weight` are referenced
+  // until the next Build*() and must not change in between.
+  const ContributionPyramid& BuildCoarse(const cv::Mat& bgr, const cv::Mat& weight,
+                                         cv::Point offset_px, int num_bands);
+  // After BuildCoarse(): calls add(rows, y) for band 0 strip by strip, top to bottom; `rows`
+  // (CV_32FC4, the region's full width, valid during the call) are band-0 rows [y, y +
+  // rows.rows) of region_px (y relative to region_px.y), equal bit for bit to Build()'s.
+  void ForEachBand0Strip(const std::function<void(const cv::Mat& rows, int y)>& add);
+  // Bytes of the buffers kept (they grow to the largest patch seen: ~100 MB for a 1080p
+  // keyframe at native GSD with 5 bands through Build(), ~17 MB through BuildCoarse()).
   size_t MemoryBytes() const;
 
  private:
+  // Checks the inputs and sets the region; false (empty pyramid) if they are invalid.
+  bool Start(const cv::Mat& bgr, const cv::Mat& weight, cv::Point offset_px, int num_bands);
+  // Band passes from the coarsest band down to band `last` over the Gaussian levels in
+  // pyramid_.bands[last..]; returns the filled colour of band `last` (empty for band 0).
+  cv::Mat BandPasses(int last);
+  // Level 0 (I·w, w) of region rows [y0, y0 + out->rows) into *out (full region width).
+  void PremultiplyRows(int y0, cv::Mat* out) const;
+  // Gaussian level 1 into *gauss1, from level 0 computed a strip at a time.
+  void Gauss1ByStrips(cv::Mat* gauss1);
+
   ContributionPyramid pyramid_;
   std::vector<cv::Mat> gauss_storage_;  // Gaussian levels, overwritten by the bands
   cv::Mat filled_storage_[2], up_storage_;
+  cv::Mat strip_storage_, down_storage_;  // BuildCoarse's strips of level 0 / level 1
+  cv::Mat bgr_, weight_;                  // BuildCoarse's inputs (shared, not copied)
+  cv::Rect inner_;                        // the patch inside region_px (region px)
+  cv::Mat filled1_;                       // BuildCoarse: the filled colour of band 1
 };
 
 // Accumulators of one tile: a tile_size_px square core at `origin_px` plus an apron.
@@ -100,8 +134,13 @@ class MultibandTile {
                        double sign = +1.0);
 
   // Adds sign × the part of `pyramid` that overlaps this tile's extended region. Returns
-  // false (and changes nothing) if it has a different band count or does not overlap.
+  // false (and changes nothing) if it has a different band count or does not overlap. An
+  // empty band (BuildCoarse's band 0) is skipped: add it with AddToBand().
   bool AddPyramid(const ContributionPyramid& pyramid, double sign = +1.0);
+  // Adds sign × `rows` (CV_32FC4, part of band `b` of a contribution whose top-left pixel is
+  // band-b px `tl_px`) where it overlaps band b of the accumulators. Does not count a
+  // contribution (AddPyramid of the same contribution does).
+  void AddToBand(int b, const cv::Mat& rows, cv::Point tl_px, double sign);
 
   // The blended core: CV_8UC4 BGRA, tile_size_px square; colour = collapse of the
   // per-band normalised sums, alpha = 255 where the finest weight sum > alpha_weight_eps.
@@ -123,7 +162,8 @@ class MultibandTile {
   int num_contributions() const { return num_contributions_; }
   // The options the tile was made with.
   const Options& options() const { return options_; }
-  // Heap plus object bytes of the accumulators (~2.2 MB for 5 bands, 256 px tiles).
+  // Bytes of the accumulators' block (whole pages) plus the object (~2.2 MB for 5 bands,
+  // 256 px tiles).
   size_t MemoryBytes() const;
 
   // Writes the accumulators (raw float32) with a header (band count, sizes, origin,
@@ -137,9 +177,31 @@ class MultibandTile {
                                                     std::string* error, int64_t* bytes);
 
  private:
+  // All bands of one tile in one zero-initialised block of whole pages, mapped straight
+  // from the system (mmap) rather than from the malloc heap: a spilled tile's memory goes
+  // back to the system at once, and the heap is not fragmented by tiles coming and going
+  // (docs/benchmarks.md, "Survey memory").
+  struct Block {
+    Block() = default;
+    explicit Block(size_t bytes);
+    ~Block();
+    Block(const Block&) = delete;
+    Block& operator=(Block&& other) noexcept {
+      std::swap(data, other.data);
+      std::swap(bytes, other.bytes);
+      std::swap(mapped, other.mapped);
+      return *this;
+    }
+    float* data = nullptr;
+    size_t bytes = 0;    // bytes of the block (whole pages)
+    bool mapped = true;  // from mmap (else from the heap: the mapping failed)
+  };
+
   Options options_;
   cv::Rect extended_px_;
-  // acc_[b]: CV_32FC4 (Σ w·L_b for B, G, R; Σ G_b(w)), size extended_px_.size() / 2^b.
+  Block block_;
+  // acc_[b]: CV_32FC4 (Σ w·L_b for B, G, R; Σ G_b(w)), size extended_px_.size() / 2^b;
+  // views into block_.
   std::vector<cv::Mat> acc_;
   int num_contributions_ = 0;
 };

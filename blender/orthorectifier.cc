@@ -229,8 +229,13 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
   const cv::Mat& map_u = dense[0];
   const cv::Mat& map_v = dense[1];
   patch.cos_incidence = dense[2];
-  cv::remap(source, patch.bgr, map_u * scale, map_v * scale, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-            cv::Scalar::all(0));
+  // At level 0 (scale 1, the usual case) the maps are used as they are: no two scaled copies.
+  if (scale == 1.0f) {
+    cv::remap(source, patch.bgr, map_u, map_v, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  } else {
+    cv::remap(source, patch.bgr, map_u * scale, map_v * scale, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+              cv::Scalar::all(0));
+  }
   patch.valid = cv::Mat(size, CV_8U);
   patch.centre_radius = cv::Mat(size, CV_32F);
   const double r_max = std::hypot(std::max(camera_.cx(), w - camera_.cx()), std::max(camera_.cy(), h - camera_.cy()));

@@ -96,39 +96,79 @@ int64_t WriteSpillFile(const std::string& path, const std::vector<int64_t>& head
   return bytes;
 }
 
-int64_t ReadSpillFile(const std::string& path, size_t num_header, std::vector<int64_t>* header,
-                      std::vector<cv::Mat>* mats, std::string* error) {
-  File f(std::fopen(path.c_str(), "rb"));
-  if (!f) {
+void SpillFileReader::Closer::operator()(std::FILE* f) const {
+  if (f) std::fclose(f);
+}
+
+bool SpillFileReader::Open(const std::string& path, size_t num_header,
+                           std::vector<int64_t>* header, std::string* error) {
+  path_ = path;
+  num_mats_ = next_ = 0;
+  file_.reset(std::fopen(path.c_str(), "rb"));
+  if (!file_) {
     *error = "cannot open " + path + ": " + Errno();
-    return -1;
+    return false;
   }
   auto fail = [&](const std::string& why) {
     *error = path + ": " + why;
-    return int64_t{-1};
+    return false;
   };
   int64_t counts[3];
-  if (!ReadAll(f.get(), counts, sizeof(counts))) return fail("truncated header");
+  if (!ReadAll(file_.get(), counts, sizeof(counts))) return fail("truncated header");
   if (counts[0] != kSpillMagic) return fail("not a spill file");
   if (counts[1] != static_cast<int64_t>(num_header) || counts[2] < 0 || counts[2] > 64) {
     return fail("unexpected header layout");
   }
   header->resize(num_header);
-  if (!ReadAll(f.get(), header->data(), num_header * sizeof(int64_t))) return fail("truncated");
-  mats->clear();
-  for (int64_t i = 0; i < counts[2]; ++i) {
-    int32_t shape[3];
-    if (!ReadAll(f.get(), shape, sizeof(shape))) return fail("truncated matrix header");
-    // Patches are at most 2^16 px a side; an encoded (PNG) blob is one long row.
-    if (shape[1] < 0 || shape[2] < 0 || shape[1] > (1 << 16) || shape[2] > (1 << 30) ||
-        static_cast<int64_t>(shape[1]) * shape[2] > (int64_t{1} << 30)) {
-      return fail("bad matrix size");
+  if (!ReadAll(file_.get(), header->data(), num_header * sizeof(int64_t))) return fail("truncated");
+  num_mats_ = counts[2];
+  return true;
+}
+
+bool SpillFileReader::ReadMat(cv::Mat* m, std::string* error) {
+  auto fail = [&](const std::string& why) {
+    *error = path_ + ": " + why;
+    return false;
+  };
+  if (!file_ || next_ >= num_mats_) return fail("no more matrices");
+  ++next_;
+  int32_t shape[3];
+  if (!ReadAll(file_.get(), shape, sizeof(shape))) return fail("truncated matrix header");
+  // Patches are at most 2^16 px a side; an encoded (PNG) blob is one long row.
+  if (shape[1] < 0 || shape[2] < 0 || shape[1] > (1 << 16) || shape[2] > (1 << 30) ||
+      static_cast<int64_t>(shape[1]) * shape[2] > (int64_t{1} << 30)) {
+    return fail("bad matrix size");
+  }
+  if (m->empty()) {
+    m->create(shape[1], shape[2], shape[0]);
+  } else if (m->type() != shape[0] || m->rows != shape[1] || m->cols != shape[2]) {
+    return fail("matrix " + std::to_string(next_ - 1) + " has the wrong size or type");
+  }
+  if (m->isContinuous()) {
+    if (!ReadAll(file_.get(), m->data, m->total() * m->elemSize())) return fail("truncated data");
+  } else {
+    for (int y = 0; y < m->rows; ++y) {
+      if (!ReadAll(file_.get(), m->ptr(y), m->cols * m->elemSize())) return fail("truncated data");
     }
-    cv::Mat m(shape[1], shape[2], shape[0]);
-    if (!ReadAll(f.get(), m.data, m.total() * m.elemSize())) return fail("truncated data");
+  }
+  return true;
+}
+
+int64_t SpillFileReader::bytes_read() const {
+  return file_ ? static_cast<int64_t>(std::ftell(file_.get())) : 0;
+}
+
+int64_t ReadSpillFile(const std::string& path, size_t num_header, std::vector<int64_t>* header,
+                      std::vector<cv::Mat>* mats, std::string* error) {
+  SpillFileReader reader;
+  if (!reader.Open(path, num_header, header, error)) return -1;
+  mats->clear();
+  for (int64_t i = 0; i < reader.num_mats(); ++i) {
+    cv::Mat m;
+    if (!reader.ReadMat(&m, error)) return -1;
     mats->push_back(m);
   }
-  return static_cast<int64_t>(std::ftell(f.get()));
+  return reader.bytes_read();
 }
 
 size_t CachedKeyframe::MemoryBytes() const {

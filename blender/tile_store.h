@@ -26,6 +26,7 @@
 // Thread-safety: none; a store is used from the blender thread only.
 
 #include <cstdint>
+#include <cstdio>
 #include <functional>
 #include <list>
 #include <memory>
@@ -80,6 +81,34 @@ int64_t WriteSpillFile(const std::string& path, const std::vector<int64_t>& head
 // Returns the bytes read, or -1 with *error naming the path.
 int64_t ReadSpillFile(const std::string& path, size_t num_header, std::vector<int64_t>* header,
                       std::vector<cv::Mat>* mats, std::string* error);
+
+// Reads a file written by WriteSpillFile() piece by piece, so that matrices can be read
+// straight into buffers the caller already has (a restored tile's own block). Usage:
+//   SpillFileReader reader;
+//   if (!reader.Open(path, 5, &header, &error)) ...;
+//   for (cv::Mat& band : bands) if (!reader.ReadMat(&band, &error)) ...;
+class SpillFileReader {
+ public:
+  // Opens `path` and reads its header (`num_header` values). False with *error naming the path.
+  bool Open(const std::string& path, size_t num_header, std::vector<int64_t>* header,
+            std::string* error);
+  // Number of matrices in the file.
+  int64_t num_mats() const { return num_mats_; }
+  // Reads the next matrix: into *m itself if it is not empty (it may be a view; the file's
+  // type and size must equal its own), else into a new matrix. False with *error naming the
+  // path (bad size, type mismatch, truncated file).
+  bool ReadMat(cv::Mat* m, std::string* error);
+  // Bytes read so far.
+  int64_t bytes_read() const;
+
+ private:
+  struct Closer {
+    void operator()(std::FILE* f) const;
+  };
+  std::unique_ptr<std::FILE, Closer> file_;
+  std::string path_;
+  int64_t num_mats_ = 0, next_ = 0;
+};
 
 // A keyframe patch kept for exact re-blend: warped patch, weight and offset, in mosaic px.
 struct CachedKeyframe {

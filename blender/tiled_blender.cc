@@ -98,6 +98,7 @@ TiledBlender::TiledBlender(const Options& options)
   CHECK(options_.Check(&reason)) << reason;
   apron_px_ = MultibandTile::ApronPx(options_.tile.num_bands);
   tile_budget_bytes_ = tiles_.options().budget_bytes;
+  tile_bytes_ = MultibandTile(options_.tile, cv::Point(0, 0)).MemoryBytes();
 }
 
 TiledBlender::~TiledBlender() {
@@ -114,19 +115,43 @@ TiledBlender::~TiledBlender() {
 
 int TiledBlender::TileIndex(int px) const { return FloorDiv(px, options_.tile.tile_size_px); }
 
+void TiledBlender::UpdateTileBudget() {
+  // The working buffers (they only grow) and the reserved bytes count against the tiles'
+  // share of the budget.
+  const size_t other = builder_.MemoryBytes() + collapse_buffers_.MemoryBytes() + reserved_bytes_;
+  tiles_.SetBudget(tile_budget_bytes_ > other ? tile_budget_bytes_ - other : 0);
+}
+
+void TiledBlender::SetReservedBytes(size_t bytes) {
+  reserved_bytes_ = bytes;
+  UpdateTileBudget();
+  tiles_.Trim();
+}
+
+// With two or more bands, band 0 is not built whole: the coarser bands are added tile by
+// tile, then band 0 comes in strips of rows (PyramidBuilder::ForEachBand0Strip), each added
+// at once to the tiles it overlaps, so that band 0 goes from the patch into the tiles
+// through the cache. Every accumulator pixel still gets the same single addition per
+// contribution: the tiles are bit-identical to AddPyramid() of the whole pyramid. The strips
+// need every touched tile resident at once; when the budget cannot hold them all (a tiny
+// budget), the whole pyramid is built and added tile by tile instead, as no tile then has
+// to come back from disk more than once.
 std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double sign) {
-  const ContributionPyramid& pyramid =
-      builder_.Build(keyframe.bgr, keyframe.weight, keyframe.offset, options_.tile.num_bands);
-  std::vector<TileKey> touched;
-  if (pyramid.num_bands() == 0) return touched;
-  // The working buffers count against the tiles' share of the budget (they only grow).
-  const size_t working = builder_.MemoryBytes() + collapse_buffers_.MemoryBytes();
-  tiles_.SetBudget(tile_budget_bytes_ > working ? tile_budget_bytes_ - working : 0);
+  const int bands = options_.tile.num_bands;
   // Tile c's extended area is [c·S - a, (c+1)·S + a); it touches [x0, x1) iff
   // floor((x0 - a) / S) <= c <= floor((x1 + a - 1) / S).
-  const cv::Rect& r = pyramid.region_px;
+  const cv::Rect r = ContributionRegion(keyframe.bgr.size(), keyframe.offset, bands);
   const int c0 = TileIndex(r.x - apron_px_), c1 = TileIndex(r.x + r.width + apron_px_ - 1);
   const int r0 = TileIndex(r.y - apron_px_), r1 = TileIndex(r.y + r.height + apron_px_ - 1);
+  UpdateTileBudget();
+  const size_t touched_bytes = static_cast<size_t>(c1 - c0 + 1) * (r1 - r0 + 1) * tile_bytes_;
+  const bool fused = bands >= 2 && touched_bytes <= tiles_.options().budget_bytes;
+  const ContributionPyramid& pyramid =
+      fused ? builder_.BuildCoarse(keyframe.bgr, keyframe.weight, keyframe.offset, bands)
+            : builder_.Build(keyframe.bgr, keyframe.weight, keyframe.offset, bands);
+  std::vector<TileKey> touched;
+  if (pyramid.num_bands() == 0) return touched;
+  UpdateTileBudget();  // the builder's buffers may have grown
   const int s = options_.tile.tile_size_px;
   for (int row = r0; row <= r1; ++row) {
     for (int col = c0; col <= c1; ++col) {
@@ -141,8 +166,27 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
             key, std::make_unique<MultibandTile>(options_.tile, cv::Point(col * s, row * s)));
       }
       tile->AddPyramid(pyramid, sign);
-      if (tile->num_contributions() <= 0) tiles_.Erase(key);
       touched.push_back(key);
+    }
+  }
+  if (fused) {
+    builder_.ForEachBand0Strip([&](const cv::Mat& rows, int y) {
+      const cv::Point tl(r.x, r.y + y);
+      const int first = std::max(r0, TileIndex(tl.y - apron_px_));
+      const int last = std::min(r1, TileIndex(tl.y + rows.rows + apron_px_ - 1));
+      for (int row = first; row <= last; ++row) {
+        for (int col = c0; col <= c1; ++col) {
+          // Resident (just used) unless the budget spilled it since: then restored.
+          MultibandTile* tile = tiles_.Get(TileKey{col, row});
+          if (tile) tile->AddToBand(0, rows, tl, sign);
+        }
+      }
+    });
+  }
+  if (sign < 0) {  // tiles left without any contribution are dropped
+    for (const TileKey& key : touched) {
+      const MultibandTile* tile = tiles_.Get(key);
+      if (tile && tile->num_contributions() <= 0) tiles_.Erase(key);
     }
   }
   dirty_.insert(dirty_.end(), touched.begin(), touched.end());

@@ -93,6 +93,11 @@ class TiledBlender {
   // LRU state is mutable), so it is const but not thread-safe.
   cv::Mat CollapseTile(int col, int row) const;
 
+  // Bytes held outside the blender that count against its budget (MosaicSession: the
+  // collapsed tiles waiting to be written); the tiles' share shrinks by them, and tiles over
+  // the new share are spilled at once.
+  void SetReservedBytes(size_t bytes);
+
   // Every tile changed since the last call (sorted), then forgets them.
   std::vector<TileKey> TakeDirtyTiles();
 
@@ -118,6 +123,8 @@ class TiledBlender {
   int TileIndex(int px) const;
 
  private:
+  // Sets the tiles' budget: their share minus the working buffers and the reserved bytes.
+  void UpdateTileBudget();
   // Accumulates sign × the keyframe's pyramid into all touched tiles; returns them sorted.
   std::vector<TileKey> Apply(const CachedKeyframe& keyframe, double sign);
   // AddKeyframe / RemoveKeyframe without the final ThrowIfSpillFailed().
@@ -131,6 +138,8 @@ class TiledBlender {
   Options options_;
   int apron_px_ = 0;
   size_t tile_budget_bytes_ = 0;  // tiles' share of the budget, before the working buffers
+  size_t reserved_bytes_ = 0;     // SetReservedBytes()
+  size_t tile_bytes_ = 0;         // MemoryBytes() of one tile
   std::string temp_spill_dir_;  // created when options_.spill_dir is "", removed at the end
   // Mutable: restoring a spilled tile in the const CollapseTile() changes only the LRU.
   mutable TileStore tiles_;

@@ -2,6 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
 
 #include <Eigen/Geometry>
 
@@ -169,6 +173,50 @@ TEST(TiledBlenderTest, RemoveAllDropsTiles) {
   EXPECT_EQ(blender.TileIndex(-256), -1);
   EXPECT_EQ(blender.TileIndex(-257), -2);
   EXPECT_EQ(blender.TileIndex(256), 1);
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// The blender adds band 0 in strips (PyramidBuilder::BuildCoarse + ForEachBand0Strip): every
+// tile's accumulators must equal, bit for bit, those of a tile fed the whole pyramid
+// (Build), for several band counts, 8-bit and float patches, added and removed.
+TEST(TiledBlenderTest, StripwiseBandZeroIsBitIdenticalToTheWholePyramid) {
+  const std::string dir = ::testing::TempDir() + "/stripwise_band0";
+  std::filesystem::create_directories(dir);
+  std::vector<Patch> patches = ThreePatches();
+  cv::Mat float_bgr;
+  patches[2].bgr.convertTo(float_bgr, CV_32FC3, 1.0, 0.25);
+  patches.push_back({float_bgr, patches[2].weight, cv::Point(-301, -77)});
+  for (int bands : {2, 3, 5}) {
+    TiledBlender::Options options;
+    options.tile.num_bands = bands;
+    TiledBlender blender(options);
+    for (size_t i = 0; i < patches.size(); ++i) {
+      blender.AddKeyframe(static_cast<int64_t>(i), patches[i].bgr, patches[i].weight, patches[i].offset);
+    }
+    blender.RemoveKeyframe(1);  // a subtraction too
+    int compared = 0;
+    for (const TileKey& key : blender.Tiles()) {
+      MultibandTile whole(options.tile, cv::Point(256 * key.col, 256 * key.row));
+      auto pyramid = [&](size_t i) {
+        return BuildContributionPyramid(patches[i].bgr, patches[i].weight, patches[i].offset, bands);
+      };
+      for (size_t i = 0; i < patches.size(); ++i) whole.AddPyramid(pyramid(i), +1.0);
+      whole.AddPyramid(pyramid(1), -1.0);  // no-op where patch 1 does not reach
+      std::string error;
+      int64_t bytes = 0;
+      ASSERT_TRUE(blender.FindTile(key.col, key.row)->Serialize(dir + "/a", &error, &bytes)) << error;
+      ASSERT_TRUE(whole.Serialize(dir + "/b", &error, &bytes)) << error;
+      EXPECT_EQ(ReadBytes(dir + "/a"), ReadBytes(dir + "/b"))
+          << bands << " bands, tile " << key.col << "," << key.row;
+      ++compared;
+    }
+    EXPECT_GT(compared, 9) << bands << " bands";
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(TiledBlenderTest, OptionsCheckNamesTheField) {
