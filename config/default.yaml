@@ -54,6 +54,8 @@ slam:                  # the feature SLAM of `orthofuse run` (monocular, ORB + C
   keyframe_tracked_ratio: 0.8   # new keyframe when fewer than this fraction of the reference keyframe's points is tracked
   keyframe_max_interval_s: 1.0  # ... or the last keyframe is older than this, seconds
   ba_window: 10            # keyframes optimised together in local BA (the rest that see their points are fixed)
+  abort_ba_when_tracker_waits: true  # local BA stops early while tracking waits for the mapper (threaded mode)
+  ba_min_iterations_before_abort: 6  # ... but not before this many iterations, >= 0
   cull_keyframes: true     # drop keyframes whose points other keyframes see 3 times (90 %)
   lost_frames_before_new_map: 20  # frames lost in a row before a new map starts (the georeference joins them)
   deterministic: false     # local mapping inline in the tracking thread: the same input gives the same keyframes

@@ -11,12 +11,12 @@
 #include <sstream>
 #include <utility>
 
+#include "core/bundle_adjuster_cost.h"
+
 namespace orthofuse {
 namespace {
 
-// Below this depth (in the camera's units) a projection is treated as behind the camera:
-// the residual's derivatives blow up there and the point is certainly wrong.
-constexpr double kMinDepth = 1e-9;
+using ba_internal::kMinDepth;
 // ORB-SLAM's pose optimisation: 4 rounds of 10 iterations.
 constexpr int kPoseRounds = 4;
 constexpr int kPoseIterationsPerRound = 10;
@@ -72,44 +72,8 @@ class IdIndex {
   std::vector<std::pair<int64_t, int>> sorted_;
 };
 
-// The reprojection residual in units of sigma: ((fx x/z + cx, fy y/z + cy) - pixel) / sigma
-// with (x, y, z) = q * p_in_world + t. The intrinsics are folded in with 1/sigma. An inactive
-// residual is zero with zero derivatives: that switches an outlier off between two solves
-// without rebuilding the Ceres problem.
-struct ReprojectionResidual {
-  ReprojectionResidual(const PinholeIntrinsics& k, const Eigen::Vector2d& pixel, double sigma,
-                       int observation_index)
-      : observation(observation_index),
-        ax(k.fx / sigma),
-        ay(k.fy / sigma),
-        bx((k.cx - pixel.x()) / sigma),
-        by((k.cy - pixel.y()) / sigma) {}
-
-  template <typename T>
-  bool operator()(const T* q, const T* t, const T* p, T* r) const {
-    if (!active) {
-      r[0] = T(0.0);
-      r[1] = T(0.0);
-      return true;
-    }
-    const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
-    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> translation(t);
-    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> p_in_world(p);
-    const Eigen::Matrix<T, 3, 1> p_in_cam = rotation * p_in_world + translation;
-    // A step that takes a point through the camera plane is rejected (Ceres treats false as
-    // "cannot evaluate here" and shrinks the trust region).
-    if (!(p_in_cam.z() > T(kMinDepth))) return false;
-    const T inv_z = T(1.0) / p_in_cam.z();
-    r[0] = T(ax) * p_in_cam.x() * inv_z + T(bx);
-    r[1] = T(ay) * p_in_cam.y() * inv_z + T(by);
-    return true;
-  }
-
-  int observation;  // index into problem.observations
-  bool active = true;
-  double ax, ay, bx, by;
-};
-using ReprojectionCost = ceres::AutoDiffCostFunction<ReprojectionResidual, 2, 4, 3, 3>;
+using ba_internal::ReprojectionCostFunction;
+using ba_internal::ReprojectionResidual;
 
 void ToBlock(const Rigid3d& pose, BaPoseBlock* block) {
   const Eigen::Quaterniond q = pose.rotation.normalized();
@@ -270,9 +234,8 @@ int BuildCeresProblem(const BundleAdjustmentProblem& problem, int gauge_keyframe
     }
     functors->emplace_back(problem.intrinsics, obs.pixel, obs.sigma_px, static_cast<int>(i));
     BaPoseBlock& pose = state->poses[state->obs_keyframe[i]];
-    ceres_problem->AddResidualBlock(
-        new ReprojectionCost(&functors->back(), ceres::DO_NOT_TAKE_OWNERSHIP), loss, pose.q, pose.t,
-        point);
+    ceres_problem->AddResidualBlock(new ReprojectionCostFunction(&functors->back()), loss, pose.q,
+                                    pose.t, point);
   }
   return num_free_keyframes;
 }
@@ -442,6 +405,25 @@ void StoreState(const BaState& state, int gauge_keyframe, BundleAdjustmentProble
   }
 }
 
+// Stops the solve once options.abort reads true (after min_iterations_before_abort).
+class AbortCallback : public ceres::IterationCallback {
+ public:
+  AbortCallback(const std::atomic<bool>* abort, int min_iterations)
+      : abort_(abort), min_iterations_(min_iterations) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    if (summary.iteration < min_iterations_ || !abort_->load(std::memory_order_relaxed)) {
+      return ceres::SOLVER_CONTINUE;
+    }
+    aborted = true;
+    return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+  }
+  bool aborted = false;
+
+ private:
+  const std::atomic<bool>* abort_;
+  const int min_iterations_;
+};
+
 // Runs Ceres once, then (options.refine_without_outliers) once more with the first pass's
 // outliers switched off, as ORB-SLAM's local BA does: the Huber loss bounds an outlier's pull
 // but does not remove it. False (with Ceres' message in s->message) when a pass fails.
@@ -466,8 +448,17 @@ bool RunSolver(const BundleAdjustmentOptions& options, const BundleAdjustmentPro
   solver_options.minimizer_progress_to_stdout = VLOG_IS_ON(3);
   const int passes = options.refine_without_outliers ? 2 : 1;
   std::vector<int> outliers;
+  std::unique_ptr<AbortCallback> abort;
+  if (options.abort != nullptr) {
+    abort = std::make_unique<AbortCallback>(options.abort, options.min_iterations_before_abort);
+    solver_options.callbacks.push_back(abort.get());
+  }
   for (int pass = 0; pass < passes; ++pass) {
     if (pass > 0) {
+      if (options.abort != nullptr && options.abort->load(std::memory_order_relaxed)) {
+        s->aborted = true;
+        break;
+      }
       EvaluateObservations(problem, *state, options.outlier_chi2, nullptr, &outliers);
       const double remaining_s = options.max_solver_time_s - SecondsSince(start);
       if (outliers.empty() || remaining_s <= 0.0) break;
@@ -484,6 +475,7 @@ bool RunSolver(const BundleAdjustmentOptions& options, const BundleAdjustmentPro
     ceres::Solve(solver_options, ceres_problem, &ceres_summary);
     VLOG(2) << "pass " << pass << ": " << ceres_summary.FullReport();
     s->iterations += ceres_summary.num_successful_steps + ceres_summary.num_unsuccessful_steps;
+    if (abort != nullptr && abort->aborted) s->aborted = true;
     if (!ceres_summary.IsSolutionUsable()) {
       s->message = "Ceres: " + ceres_summary.message;
       return false;
@@ -547,6 +539,8 @@ bool BundleAdjustmentOptions::Check(std::string* reason) const {
     why = "dense_schur_max_keyframes must be >= 0";
   } else if (first_pass_iterations < 1) {
     why = "first_pass_iterations must be >= 1";
+  } else if (min_iterations_before_abort < 0) {
+    why = "min_iterations_before_abort must be >= 0";
   }
   if (reason != nullptr) *reason = why;
   return why.empty();
@@ -559,6 +553,7 @@ std::string BundleAdjustmentSummary::BriefReport() const {
                 num_keyframes, num_fixed_keyframes, num_points, initial_rms_px, final_rms_px,
                 iterations, num_outliers, 1e3 * solve_time_s);
   std::string report = buffer;
+  if (aborted) report += ", aborted";
   if (!usable) report += ", not usable: " + message;
   return report;
 }

@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -37,7 +38,8 @@ namespace orthofuse {
 // little from solve to solve. Hold two keyframes (ORB-SLAM: the covisible keyframes outside
 // the local window) or use an extension with a scale term (GPS) to pin it.
 //
-// Cost per observation: the reprojection residual (autodiff, in units of sigma_px) under a
+// Cost per observation: the reprojection residual (analytic derivatives, in units of sigma_px,
+// core/bundle_adjuster_cost.h) under a
 // Huber loss of width huber_threshold; Ceres' Schur complement with the points eliminated
 // first (DENSE_SCHUR up to dense_schur_max_keyframes free keyframes, else SPARSE_SCHUR).
 
@@ -126,6 +128,14 @@ struct BundleAdjustmentOptions {
   // here: after 5, good observations of points that still have a gross one are often above
   // the threshold and get switched off with it (2.8 % vs 0.3 % false outliers, at 5 % gross).
   int first_pass_iterations = 10;
+  // ORB-SLAM's local-BA abort: when set, polled after every iteration; once it reads true
+  // the solve stops (after at least min_iterations_before_abort iterations) with the solution
+  // so far, and the second pass is skipped. Another thread sets it (the SLAM's tracker when it
+  // waits for the mapper); null: never. Not owned.
+  const std::atomic<bool>* abort = nullptr;
+  // >= 0. phantom3-village's local BA takes ~4-6 in its first pass: the abort mostly skips
+  // the second pass (3 was measured too, one of two reversed runs then lost track at frame 366).
+  int min_iterations_before_abort = 6;
   // True when every field is in range; otherwise false with the first offending field named
   // in *reason (when given).
   bool Check(std::string* reason) const;
@@ -146,6 +156,7 @@ struct BundleAdjustmentSummary {
   // Ceres problem (a residual cannot be evaluated there) and checked again afterwards.
   int num_skipped_observations = 0;
   int iterations = 0;         // Levenberg-Marquardt steps tried (successful + not), all passes
+  bool aborted = false;       // stopped early through options.abort
   double solve_time_s = 0.0;  // wall clock of the whole call (building, solving, reading back)
   bool usable = false;        // Ceres reports a usable solution
   std::string message;        // why the call failed (invalid input, Ceres' message), or empty

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <map>
 #include <set>
 #include <unordered_map>
@@ -31,7 +32,10 @@ void Slam::Impl::MapperLoop() {
 void Slam::Impl::WaitForMapper(int64_t max_pending) {
   if (options_.deterministic) return;
   std::unique_lock<std::mutex> lock(idle_mutex_);
+  if (keyframes_pending_ <= max_pending) return;
+  ba_abort_.store(true, std::memory_order_relaxed);
   idle_cv_.wait(lock, [&] { return keyframes_pending_ <= max_pending; });
+  ba_abort_.store(false, std::memory_order_relaxed);
 }
 
 KeyframeMessage Slam::Impl::MessageFor(const SlamKeyframe& kf, KeyframeMessage::Kind kind) {
@@ -65,8 +69,18 @@ std::vector<KeyframeMessage> Slam::Impl::TakeMessages() {
   return out;
 }
 
+namespace {
+// CPU time of the calling thread, ms: the mapper's own work, whatever else the machine runs.
+double ThreadCpuMs() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
 void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
   const auto start = std::chrono::steady_clock::now();
+  const double start_cpu_ms = ThreadCpuMs();
   {
     std::lock_guard<std::mutex> lock(map_.mutex());
     SlamKeyframe* kf = map_.keyframe(kf_id);
@@ -86,8 +100,10 @@ void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
   const int fused = FuseWithNeighbours(kf_id);
   const double fuse_ms = since_ms(t);
   t = std::chrono::steady_clock::now();
+  const double ba_start_cpu_ms = ThreadCpuMs();
   const std::vector<int64_t> moved = LocalBundleAdjustment(kf_id);
   const double ba_ms = since_ms(t);
+  const double ba_cpu_ms = ThreadCpuMs() - ba_start_cpu_ms;
   t = std::chrono::steady_clock::now();
   std::vector<int64_t> culled;
   if (options_.cull_keyframes) culled = CullKeyframes(kf_id);
@@ -110,7 +126,8 @@ void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   VLOG(1) << "keyframe " << kf_id << ": +" << created << " points, " << fused << " fused, " << moved.size()
           << " moved, " << culled.size() << " culled, " << ms << " ms (triangulation " << triangulate_ms
-          << ", fusion " << fuse_ms << ", BA " << ba_ms << ", keyframe culling " << cull_ms << ")";
+          << ", fusion " << fuse_ms << ", BA " << ba_ms << ", keyframe culling " << cull_ms << "; CPU "
+          << ThreadCpuMs() - start_cpu_ms << " ms, BA " << ba_cpu_ms << ")";
   std::lock_guard<std::mutex> lock(stats_mutex_);
   mapping_ms_.push_back(ms);
 }
@@ -205,7 +222,7 @@ int Slam::Impl::TriangulateNewPoints(int64_t kf_id) {
       const Eigen::Vector2d dir = (b - a).norm() > 1e-9 ? Eigen::Vector2d((b - a).normalized()) : Eigen::Vector2d(1, 0);
       const double half = 0.5 * (b - a).norm() + 4.0;
       if (half > 400) continue;
-      const cv::Mat d0 = cur.f->descriptors.row(static_cast<int>(k));
+      const uchar* d0 = cur.f->descriptors.ptr<uchar>(static_cast<int>(k));
       int best = -1, best_d = 256, second_d = 256;
       // The candidates: within `half` of the segment's middle and 3 level-pixels across it.
       // Gathered by small discs along the segment (a disc of radius half around the middle
@@ -236,7 +253,7 @@ int Slam::Impl::TriangulateNewPoints(int64_t kf_id) {
         const Eigen::Vector2d off = q - a;
         const double across = std::abs(off.x() * dir.y() - off.y() * dir.x());
         if (across > 3.0 * n.f->level_scale[kq.octave]) continue;
-        const int d = DescriptorDistance(d0, n.f->descriptors.row(c));
+        const int d = HammingDistance32(d0, n.f->descriptors.ptr<uchar>(c));
         if (d < best_d) {
           second_d = best_d;
           best_d = d;
@@ -464,7 +481,9 @@ std::vector<int64_t> Slam::Impl::LocalBundleAdjustment(int64_t kf_id) {
   }
   BundleAdjustmentSummary summary;
   std::vector<int> outliers;
-  if (!SolveBundleAdjustment(options_.ba, &ba, extension.get(), &summary, &outliers)) {
+  BundleAdjustmentOptions ba_options = options_.ba;
+  if (options_.abort_ba_when_tracker_waits && !options_.deterministic) ba_options.abort = &ba_abort_;
+  if (!SolveBundleAdjustment(ba_options, &ba, extension.get(), &summary, &outliers)) {
     LOG(WARNING) << "local BA at keyframe " << kf_id << " failed: " << summary.BriefReport();
     return {};
   }

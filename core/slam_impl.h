@@ -6,6 +6,7 @@
 #include <glog/logging.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
@@ -110,6 +111,10 @@ class Slam::Impl {
   std::mutex idle_mutex_;
   std::condition_variable idle_cv_;
   int64_t keyframes_pending_ = 0;  // pushed and not yet processed
+  // Set by the tracker while it waits for the mapper, cleared when it stops waiting; local BA
+  // polls it (options_.abort_ba_when_tracker_waits). The one field two threads share outside
+  // a lock: a flag, as ORB-SLAM's abort is.
+  std::atomic<bool> ba_abort_{false};
   std::vector<int64_t> recent_points_;  // points created in recent keyframes (mapper only)
 
   // Hooks.

@@ -87,6 +87,8 @@ void LoadSlamOptions(const ConfigNode& slam, SlamOptions* o) {
   slam.Get("keyframe_tracked_ratio", &o->keyframe_tracked_ratio);
   slam.Get("keyframe_max_interval_s", &o->keyframe_max_interval_s);
   slam.Get("ba_window", &o->ba_window);
+  slam.Get("abort_ba_when_tracker_waits", &o->abort_ba_when_tracker_waits);
+  slam.Get("ba_min_iterations_before_abort", &o->ba.min_iterations_before_abort);
   slam.Get("cull_keyframes", &o->cull_keyframes);
   slam.Get("lost_frames_before_new_map", &o->lost_frames_before_new_map);
   slam.Get("deterministic", &o->deterministic);

@@ -78,6 +78,10 @@ struct SlamOptions {
   int lost_frames_before_new_map = 20; // then a new map starts (the georeference joins them), >= 1
   BundleAdjustmentOptions ba;          // local BA
   BundleAdjustmentOptions pose_opt;    // pose-only optimisation in tracking
+  // ORB-SLAM's abort: local BA stops early (after ba.min_iterations_before_abort iterations,
+  // no second pass) when the tracker is waiting for the mapper, so that mapping time per
+  // keyframe does not set the frame rate alone. Threaded mode only.
+  bool abort_ba_when_tracker_waits = true;
   bool deterministic = false;          // local mapping inline, single thread
   bool Check(std::string* reason) const;
 };

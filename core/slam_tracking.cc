@@ -44,7 +44,8 @@ void Slam::Impl::Initialize(WorkingFrame frame) {
   TwoViewResult result;
   std::string why_not;
   if (!InitializeTwoView(K_, px0, px1, options_.init, &result, &why_not)) {
-    VLOG(1) << "init: " << why_not;
+    VLOG(1) << "init: frames " << init_ref_->index << " and " << frame.index << ", " << matches.size()
+            << " matches, S_H " << result.score_h << ", S_F " << result.score_f << ": " << why_not;
     if (frames_since_init_ref_ > 90) {
       init_ref_ = std::move(frame);
       frames_since_init_ref_ = 0;

@@ -253,8 +253,11 @@ void CheckMotion(const Eigen::Matrix3d& K, const Points& p0, const Points& p1, c
 }
 
 // Picks the best hypothesis and checks it is good enough and a clear winner.
+// *ambiguous is set when the only objection is a runner-up as good as the best (hyps is then
+// sorted best first).
 bool SelectMotion(std::vector<Hypothesis>& hyps, int num_inliers, const TwoViewOptions& options, bool homography,
-                  Hypothesis* chosen, std::string* why_not) {
+                  Hypothesis* chosen, bool* ambiguous, std::string* why_not) {
+  *ambiguous = false;
   std::sort(hyps.begin(), hyps.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.num_good > b.num_good; });
   const Hypothesis& best = hyps.front();
   const int second = hyps.size() > 1 ? hyps[1].num_good : 0;
@@ -281,11 +284,12 @@ bool SelectMotion(std::vector<Hypothesis>& hyps, int num_inliers, const TwoViewO
     *why_not = Format(homography ? "ambiguous homography decomposition: %.0f vs %.0f points"
                                  : "ambiguous essential decomposition: %.0f vs %.0f points",
                       best.num_good, second);
+    *ambiguous = best.num_good >= 0.9 * num_inliers;
     if (homography && hyps.size() > 1) {
       // How far apart the two tied motions are (phantom3-village's reversed start, a climb:
       // 1-4.5 deg and 5-26 deg, both normals within 21 deg of the axis). Picking the normal
       // nearer the axis there initialised 24 frames earlier but lost track 30 frames later,
-      // so the tie is still refused.
+      // so the tie is still refused (InitializeTwoView adds what F says, for diagnosis).
       const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
       const double rotation_deg =
           Eigen::AngleAxisd(Eigen::Quaterniond(hyps[0].R.transpose() * hyps[1].R)).angle() * 180 / M_PI;
@@ -335,6 +339,31 @@ std::vector<Hypothesis> EssentialHypotheses(const Eigen::Matrix3d& f10, const Ei
   hyps[2].R = R2, hyps[2].t = t;
   hyps[3].R = R2, hyps[3].t = -t;
   return hyps;
+}
+
+// The motion hypotheses of `model` (H or F) checked on its inliers; false with *why_not (and
+// *ambiguous, see SelectMotion) when none is good enough. `hyps` keeps them, best first.
+bool RecoverMotion(bool homography, const Model& model, const Eigen::Matrix3d& K, const Points& px0,
+                   const Points& px1, const TwoViewOptions& options, std::vector<Hypothesis>* hyps,
+                   Hypothesis* chosen, bool* ambiguous, std::string* why_not) {
+  *ambiguous = false;
+  const std::vector<int> inliers = InlierIndices(model.inliers);
+  try {
+    *hyps = homography ? HomographyHypotheses(model.m, K) : EssentialHypotheses(model.m, K);
+  } catch (const cv::Exception& e) {  // a degenerate model that OpenCV refuses
+    return *why_not = std::string("the model does not decompose: ") + e.what(), false;
+  }
+  if (hyps->empty()) return *why_not = "the homography does not decompose", false;
+  for (Hypothesis& hyp : *hyps) CheckMotion(K, px0, px1, inliers, options.max_reprojection_px, &hyp);
+  return SelectMotion(*hyps, static_cast<int>(inliers.size()), options, homography, chosen, ambiguous,
+                      why_not);
+}
+
+// The largest of the rotation difference and the translation direction difference, degrees.
+double MotionDifferenceDeg(const Hypothesis& a, const Hypothesis& b) {
+  const double rotation_deg =
+      Eigen::AngleAxisd(Eigen::Quaterniond(a.R.transpose() * b.R)).angle() * 180.0 / M_PI;
+  return std::max(rotation_deg, AngleDeg(a.t, b.t));
 }
 
 bool ValidInput(const PinholeIntrinsics& k, const Points& px0, const Points& px1, const TwoViewOptions& options,
@@ -411,23 +440,36 @@ bool InitializeTwoView(const PinholeIntrinsics& intrinsics, const std::vector<Ei
   result->score_f = f.score;
   if (h.score + f.score <= 0) return *why_not = "neither a homography nor a fundamental matrix fits", false;
   result->used_homography = h.score / (h.score + f.score) > options.homography_ratio;
-  const Model& model = result->used_homography ? h : f;
-  const std::vector<int> inliers = InlierIndices(model.inliers);
-  result->num_inliers = static_cast<int>(inliers.size());
-
   Eigen::Matrix3d K;
   K << intrinsics.fx, 0, intrinsics.cx, 0, intrinsics.fy, intrinsics.cy, 0, 0, 1;
   std::vector<Hypothesis> hyps;
-  try {
-    hyps = result->used_homography ? HomographyHypotheses(model.m, K) : EssentialHypotheses(model.m, K);
-  } catch (const cv::Exception& e) {  // a degenerate model that OpenCV refuses
-    return *why_not = std::string("the model does not decompose: ") + e.what(), false;
-  }
-  if (hyps.empty()) return *why_not = "the homography does not decompose", false;
-  for (Hypothesis& hyp : hyps) CheckMotion(K, px0, px1, inliers, options.max_reprojection_px, &hyp);
   Hypothesis chosen;
-  if (!SelectMotion(hyps, result->num_inliers, options, result->used_homography, &chosen, why_not)) {
-    result->median_parallax_deg = hyps.front().median_parallax_deg;
+  bool ambiguous = false;
+  const Model& model = result->used_homography ? h : f;
+  const bool found =
+      RecoverMotion(result->used_homography, model, K, px0, px1, options, &hyps, &chosen, &ambiguous, why_not);
+  if (!found && ambiguous && result->used_homography && f.score > 0 && hyps.size() > 1) {
+    // The two decompositions of H tie when the motion is nearly along the plane's normal (a
+    // climb or a descent over flat ground: phantom3-village reversed): they induce the same
+    // homography, so no point of the plane tells them apart. Diagnosis only: how far the
+    // fundamental matrix's motion is from each. Taking the one F's motion is clearly nearer
+    // (at most half the other's difference) was tried there: the map started at frame 405/403
+    // instead of 380/379 but tracking was lost 57 frames later (BA windows shrinking to ~800
+    // points at ~2 px RMS), so the tie is still refused.
+    std::vector<Hypothesis> f_hyps;
+    Hypothesis f_chosen;
+    bool f_ambiguous = false;
+    std::string f_why_not;
+    if (RecoverMotion(false, f, K, px0, px1, options, &f_hyps, &f_chosen, &f_ambiguous, &f_why_not)) {
+      *why_not += Format("; F's motion is %.1f and %.1f deg from them", MotionDifferenceDeg(f_chosen, hyps[0]),
+                         MotionDifferenceDeg(f_chosen, hyps[1]));
+    } else {
+      *why_not += "; F: " + f_why_not;
+    }
+  }
+  result->num_inliers = static_cast<int>(InlierIndices(model.inliers).size());
+  if (!found) {
+    if (!hyps.empty()) result->median_parallax_deg = hyps.front().median_parallax_deg;
     return false;
   }
 
