@@ -98,6 +98,7 @@ TiledBlender::TiledBlender(const Options& options)
   CHECK(options_.Check(&reason)) << reason;
   apron_px_ = MultibandTile::ApronPx(options_.tile.num_bands);
   tile_budget_bytes_ = tiles_.options().budget_bytes;
+  keyframe_budget_bytes_ = keyframes_.options().budget_bytes;
   tile_bytes_ = MultibandTile(options_.tile, cv::Point(0, 0)).MemoryBytes();
 }
 
@@ -119,7 +120,16 @@ void TiledBlender::UpdateTileBudget() {
   // The working buffers (they only grow) and the reserved bytes count against the tiles'
   // share of the budget.
   const size_t other = builder_.MemoryBytes() + collapse_buffers_.MemoryBytes() + reserved_bytes_;
-  tiles_.SetBudget(tile_budget_bytes_ > other ? tile_budget_bytes_ - other : 0);
+  const size_t tile_share = tile_budget_bytes_ > other ? tile_budget_bytes_ - other : 0;
+  tiles_.SetBudget(tile_share);
+  if (!options_.keep_keyframes) return;
+  // The keyframe cache's share is a floor, not a wall: it may also hold what the tiles leave
+  // of theirs, and gives it back (spills, at its next Put or Get: never under a patch being
+  // applied) when the tiles grow into it. Cached patches spill as PNG, far dearer than a raw
+  // tile; on phantom3-village the tiles used 235 of their 650 MB while the cache spilled 239
+  // patches and restored 162.
+  const size_t tiles_used = tiles_.stats().resident_bytes;
+  keyframes_.SetBudget(keyframe_budget_bytes_ + (tile_share > tiles_used ? tile_share - tiles_used : 0));
 }
 
 void TiledBlender::SetReservedBytes(size_t bytes) {
@@ -211,6 +221,7 @@ std::vector<TileKey> TiledBlender::Add(int64_t id, const cv::Mat& bgr, const cv:
   }
   std::vector<TileKey> touched = Apply(*keyframe, +1.0);
   if (options_.keep_keyframes) {
+    UpdateTileBudget();  // the tiles may have grown into the cache's borrowed room
     keyframes_.Put(id, std::move(keyframe));
   } else {
     blended_ids_.insert(id);

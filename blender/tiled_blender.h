@@ -138,6 +138,7 @@ class TiledBlender {
   Options options_;
   int apron_px_ = 0;
   size_t tile_budget_bytes_ = 0;  // tiles' share of the budget, before the working buffers
+  size_t keyframe_budget_bytes_ = 0;  // the keyframe cache's share (it may borrow the tiles' unused room)
   size_t reserved_bytes_ = 0;     // SetReservedBytes()
   size_t tile_bytes_ = 0;         // MemoryBytes() of one tile
   std::string temp_spill_dir_;  // created when options_.spill_dir is "", removed at the end
