@@ -19,13 +19,11 @@ namespace orthofuse {
 namespace {
 
 constexpr double kDeg = M_PI / 180.0;
-constexpr int kWidth = 640;
-constexpr int kHeight = 480;
+constexpr int kWidth = 640, kHeight = 480;
 
 PinholeIntrinsics TestIntrinsics() { return {500.0, 500.0, 319.5, 239.5}; }
 
-// The defaults, without the wall-clock cap: the tests run on a shared machine and must end
-// the same way however loaded it is (iteration and tolerance limits only).
+// The defaults without the wall-clock cap: only iteration and tolerance limits, however loaded.
 BundleAdjustmentOptions TestOptions() {
   BundleAdjustmentOptions options;
   options.max_solver_time_s = 600.0;
