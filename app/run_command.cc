@@ -249,7 +249,6 @@ class Backend {
     bool tried = false;  // AddKeyframe was called (and rejected unless in_mosaic)
     bool culled = false;
     bool points_in_ground = false;
-    bool redundant = false;  // left out of the mosaic: its ground is in the mosaic already
   };
 
   // Brings the mosaic up to date after a keyframe message (`new_keyframe`: a new one, else
@@ -314,8 +313,7 @@ class Backend {
         // The last keyframes of the flight (blended in the final pass) are not tested: the
         // mosaic ends where the flight does.
         if (!k.tried && !final_pass && RedundantView(id, enu_pose)) {
-          k.redundant = true;
-          k.image.release();
+          k.image.release();  // left out for good: Apply skips a keyframe without image or blend
           ++redundant_;
           continue;
         }
@@ -337,14 +335,13 @@ class Backend {
       }
     }
     if (batch) {
-      session_ground_ = ground_.Snapshot();
       int n = 0;
       if (sims_changed) {
         // One pass: each keyframe is re-blended at most once, at its newest pose on the
         // newest ground model, and only if its footprint moved.
-        n = session_->SetGroundModel(session_ground_, moved);
+        n = session_->SetGroundModel(ground_, moved);  // the session takes a snapshot
       } else {
-        session_->SetGroundModel(session_ground_, {}, /*reblend=*/false);
+        session_->SetGroundModel(ground_, {}, /*reblend=*/false);
         for (const KeyframeReport& r : session_->UpdateKeyframes(moved)) {
           n += r.status == KeyframeReport::Status::kBlended ? 1 : 0;
         }
@@ -379,11 +376,8 @@ class Backend {
     for (const Eigen::Vector2d& px : {Eigen::Vector2d(cx - dx, cy - dy), Eigen::Vector2d(cx + dx, cy - dy),
                                       Eigen::Vector2d(cx + dx, cy + dy), Eigen::Vector2d(cx - dx, cy + dy)}) {
       const Eigen::Vector3d ray = (enu_pose.rotation * camera_.Unproject(px)).normalized();
-      const double down = -plane.normal_in_enu.dot(ray);
-      if (down < cos_clip) return {};
-      const double t = plane.DistanceTo(enu_pose.translation) / down;
-      if (t <= 0) return {};
-      const Eigen::Vector3d p = enu_pose.translation + t * ray;
+      Eigen::Vector3d p;
+      if (-plane.normal_in_enu.dot(ray) < cos_clip || !plane.Intersect(enu_pose.translation, ray, &p)) return {};
       corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
     }
     return corners;
@@ -472,8 +466,7 @@ class Backend {
     // in the final pass): GPS-held poses jitter by tenths of a metre, and a 0.5 px threshold
     // re-blended for that jitter.
     options.reblend_threshold_px = kLiveReblendPx;
-    session_ground_ = ground_.Snapshot();
-    session_ = std::make_unique<MosaicSession>(args_.out_dir, camera_, enu_, epsg_, grid, session_ground_, options);
+    session_ = std::make_unique<MosaicSession>(args_.out_dir, camera_, enu_, epsg_, grid, ground_, options);
     coverage_ = std::make_unique<FootprintCoverage>(kCoverageCellPx * session_->pixels().gsd_m);
     std::printf("run: georeferenced after %zu keyframes; mosaic level %d (%.3f m/px), EPSG:%d\n", keyframes_.size(),
                 options.level, grid.GsdM(options.level), epsg_);
@@ -500,7 +493,6 @@ class Backend {
   std::map<int, Sim3d> applied_;
   std::unique_ptr<MosaicSession> session_;
   HeightGrid ground_;
-  HeightGrid session_ground_;  // the snapshot the session rectifies with
   int64_t blended_ = 0;
   int64_t redundant_ = 0;  // keyframes left out of the mosaic as redundant views
   std::unique_ptr<FootprintCoverage> coverage_;  // ground of the blended keyframes (after StartSession)

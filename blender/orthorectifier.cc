@@ -70,14 +70,12 @@ double Orthorectifier::HeightAboveGround(const Eigen::Vector3d& centre) const {
 
 bool Orthorectifier::IntersectGround(const Eigen::Vector3d& centre, const Eigen::Vector3d& ray,
                                      Eigen::Vector3d* p_in_enu) const {
-  const Eigen::Vector3d& n = plane_.normal_in_enu;
-  const double down = -ray.dot(n);
-  if (!(down > 1e-9)) return false;
   // On the plane first (exact, and all there is without cells).
-  double t = n.dot(centre - plane_.point_in_enu) / down;
-  if (!(t > 0)) return false;
+  Eigen::Vector3d on_plane;
+  double t = 0;
+  if (!plane_.Intersect(centre, ray, &on_plane, &t)) return false;
   if (ground_.empty()) {
-    *p_in_enu = centre + t * ray;
+    *p_in_enu = on_plane;
     return true;
   }
   // Relief: fixed-point steps t ← (z_c − h(x(t), y(t))) / −r_z, which converge where the

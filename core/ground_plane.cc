@@ -45,6 +45,17 @@ double GroundPlane::HeightAt(double x, double y) const {
                              normal_in_enu.y() * (y - point_in_enu.y())) / normal_in_enu.z();
 }
 
+bool GroundPlane::Intersect(const Eigen::Vector3d& centre, const Eigen::Vector3d& ray, Eigen::Vector3d* p,
+                            double* t) const {
+  const double down = -ray.dot(normal_in_enu);
+  if (!(down > 1e-9)) return false;
+  const double s = DistanceTo(centre) / down;
+  if (!(s > 0)) return false;
+  *p = centre + s * ray;
+  if (t) *t = s;
+  return true;
+}
+
 GroundPlane GroundPlane::FromPose(const Rigid3d& enu_from_plane) {
   GroundPlane plane;
   plane.point_in_enu = enu_from_plane.translation;

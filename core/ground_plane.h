@@ -20,6 +20,10 @@ struct GroundPlane {
   double HeightAt(double x, double y) const;
   // Signed distance of a point above the plane, metres.
   double DistanceTo(const Eigen::Vector3d& p) const { return normal_in_enu.dot(p - point_in_enu); }
+  // Where the ray `ray` (any length) from `centre` meets the plane: *p = centre + *t · ray (t
+  // optional); false when it does not go down towards the plane or meets it behind the centre.
+  bool Intersect(const Eigen::Vector3d& centre, const Eigen::Vector3d& ray, Eigen::Vector3d* p,
+                 double* t = nullptr) const;
   // A plane from an NPU-style pose (x y z qx qy qz qw): its z axis is the normal.
   static GroundPlane FromPose(const Rigid3d& enu_from_plane);
 };

@@ -59,5 +59,16 @@ TEST(GroundPlane, FromNpuPoseAndHeight) {
   EXPECT_NEAR(std::fabs(plane.HeightAt(82.55, -13.79) - plane.HeightAt(-17.45, -13.79)), 2.53, 0.1);
 }
 
+TEST(GroundPlane, IntersectsRaysGoingDownOnly) {
+  GroundPlane plane;
+  plane.point_in_enu = Eigen::Vector3d(0, 0, 10);
+  Eigen::Vector3d p;
+  ASSERT_TRUE(plane.Intersect(Eigen::Vector3d(5, 5, 110), Eigen::Vector3d(1, 0, -1), &p));
+  EXPECT_TRUE(p.isApprox(Eigen::Vector3d(105, 5, 10)));
+  EXPECT_FALSE(plane.Intersect(Eigen::Vector3d(5, 5, 110), Eigen::Vector3d(1, 0, 0), &p));   // level
+  EXPECT_FALSE(plane.Intersect(Eigen::Vector3d(5, 5, 110), Eigen::Vector3d(0, 0, 1), &p));   // up
+  EXPECT_FALSE(plane.Intersect(Eigen::Vector3d(5, 5, -10), Eigen::Vector3d(0, 0, -1), &p));  // below it
+}
+
 }  // namespace
 }  // namespace orthofuse
