@@ -5,6 +5,7 @@
 #include "core/frame_source_options.h"
 #include "core/slam_system.h"
 #include "gps_sync/gps_reader_options.h"
+#include "gps_sync/time_sync.h"
 
 namespace orthofuse {
 
@@ -50,6 +51,9 @@ struct AppConfig {
   CameraSelectOptions camera;
   BlenderConfigOptions blender;
   SlamOptions slam;  // `orthofuse run`: the feature SLAM
+  // `orthofuse run`: the GPS-video time sync and georeference (the `sync` keys are a subset;
+  // the rest keep their defaults).
+  TimeSyncOptions sync;
 };
 
 // Loads `path` (every key optional; an absent key keeps its default). Throws InputError

@@ -48,6 +48,11 @@ TEST(AppConfig, DefaultYamlMatchesBuiltInDefaults) {
   EXPECT_EQ(file.blender.max_view_angle_deg, built_in.blender.max_view_angle_deg);
   EXPECT_EQ(file.blender.max_keyframe_overlap, built_in.blender.max_keyframe_overlap);
   EXPECT_EQ(file.frames.reverse, built_in.frames.reverse);
+  EXPECT_EQ(file.sync.search_window_s, built_in.sync.search_window_s);
+  EXPECT_EQ(file.sync.default_hacc_m, built_in.sync.default_hacc_m);
+  EXPECT_EQ(file.sync.default_vacc_m, built_in.sync.default_vacc_m);
+  EXPECT_EQ(file.sync.outlier_gate_m, built_in.sync.outlier_gate_m);
+  EXPECT_EQ(file.sync.nadir_sigma_deg, built_in.sync.nadir_sigma_deg);
   EXPECT_EQ(file.slam.working_max_side, built_in.slam.working_max_side);
   EXPECT_EQ(file.slam.orb.num_features, built_in.slam.orb.num_features);
   EXPECT_EQ(file.slam.orb_init.num_features, built_in.slam.orb_init.num_features);
@@ -71,6 +76,8 @@ TEST(AppConfig, RejectsUnknownKeysWrongTypesAndRanges) {
             "c.yaml:2: key 'blender.num_bands': must be in [1, 8], is 9");
   EXPECT_EQ(ErrorOf("blender:\n  max_keyframe_overlap: 0\n"),
             "c.yaml:2: key 'blender.max_keyframe_overlap': must be in (0, 1]");
+  EXPECT_EQ(ErrorOf("sync:\n  nadir_sigma_deg: -1\n").rfind("c.yaml:2: key 'sync.nadir_sigma_deg': must be >= 0", 0), 0u)
+      << ErrorOf("sync:\n  nadir_sigma_deg: -1\n");
   EXPECT_EQ(ErrorOf("slam:\n  x: 1\n"), "c.yaml:2: unknown key 'slam.x'");
   EXPECT_EQ(ErrorOf("slam:\n  features: 5\n"),
             "c.yaml:2: key 'slam.features': must be in [100, 20000]");

@@ -103,7 +103,7 @@ class Backend {
   Backend(const RunArgs& args, const AppConfig& config, const Camera& camera, std::vector<GpsFix> fixes,
           const LocalEnu& enu, int epsg, bool known_t_vg)
       : args_(args), config_(config), camera_(camera), enu_(enu), epsg_(epsg) {
-    TimeSyncOptions sync_options;
+    TimeSyncOptions sync_options = config.sync;
     if (known_t_vg) sync_options.known_t_vg_s = 0.0;
     sync_ = std::make_unique<TimeSync>(std::move(fixes), enu, sync_options);
   }
@@ -156,7 +156,8 @@ class Backend {
     bool published = false;
     {
       std::lock_guard<std::mutex> lock(sync_mutex_);
-      const SyncKeyframe s{m.id, m.t_ns, m.world_from_cam.translation, m.map_id};
+      const SyncKeyframe s{m.id, m.t_ns, m.world_from_cam.translation, m.map_id,
+                           m.world_from_cam.rotation * Eigen::Vector3d::UnitZ()};
       if (m.kind == KeyframeMessage::Kind::kNew) {
         sync_->AddKeyframe(s);
         published = sync_->Update();
@@ -540,8 +541,8 @@ int64_t AlignPhotos(const RunArgs& args, const AppConfig& config, const Camera& 
     PhotoPrior prior;
     prior.id = frame.index;
     prior.position = enu.Forward(Geodetic{fix->lat_deg, fix->lon_deg, std::isfinite(fix->alt_m) ? fix->alt_m : 0.0});
-    prior.sigma_h_m = fix->hacc_m.value_or(TimeSyncOptions().default_hacc_m);
-    prior.sigma_v_m = fix->vacc_m.value_or(TimeSyncOptions().default_vacc_m);
+    prior.sigma_h_m = fix->hacc_m.value_or(config.sync.default_hacc_m);
+    prior.sigma_v_m = fix->vacc_m.value_or(config.sync.default_vacc_m);
     if (fix->gimbal_ypr_deg) prior.world_from_cam_rotation = EnuFromCameraDjiGimbal(*fix->gimbal_ypr_deg);
     if (aligner.AddPhoto(frame.image, prior)) added.insert(frame.index);
     if (n % 10 == 0) {

@@ -42,6 +42,17 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
                              # central half of its image is under the central half of blended
                              # ones already, (0, 1]; 1 blends every keyframe
 
+sync:                  # `orthofuse run`: GPS-video time offset t_vg and the Sim3 to the Earth
+  search_window_s: 10.0    # t_vg is searched over +- this around the centre (the median t_g - t_v of
+                           # fixes with a video time, e.g. DJI SRT, else 0), seconds, >= 0
+  default_hacc_m: 2.0      # horizontal 1-sigma per axis of a fix that reports none, m, > 0
+  default_vacc_m: 4.0      # vertical 1-sigma of a fix that reports none, m, > 0
+  outlier_gate_m: 10.0     # a fix farther than this (and 99.9 % unlikely) from the fit is rejected, m, > 0
+  nadir_sigma_deg: 1.0     # the camera looks straight down (stabilised gimbal) to this, 1-sigma per
+                           # keyframe, degrees; holds the map's tilt, which positions alone leave to the
+                           # GPS's vertical noise. Used only when the GPS agrees the cameras look down
+                           # (an oblique camera keeps the GPS's tilt); 0 = off
+
 slam:                  # the feature SLAM of `orthofuse run` (monocular, ORB + Ceres local BA)
   working_max_side: 960    # frames are undistorted and downscaled so the longest side is at most this, px [160, 4096]
   features: 1500           # ORB features per frame, spread over a grid of cells [100, 20000]

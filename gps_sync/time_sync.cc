@@ -55,6 +55,13 @@ bool TimeSyncOptions::Check(std::string* reason) const {
   if (search_window_s / coarse_step_s > 1e5) {
     return fail("coarse_step_s", "too fine for the window (over 1e5 steps)", coarse_step_s);
   }
+  if (!(std::isfinite(local_search_s) && local_search_s >= 0.0)) {
+    return fail("local_search_s", "must be >= 0", local_search_s);
+  }
+  if (full_search_every < 1) return fail("full_search_every", "must be >= 1", full_search_every);
+  if (!(std::isfinite(nadir_sigma_deg) && nadir_sigma_deg >= 0.0)) {
+    return fail("nadir_sigma_deg", "must be >= 0", nadir_sigma_deg);
+  }
   if (search_center_s && !std::isfinite(*search_center_s)) {
     return fail("search_center_s", "must be finite", *search_center_s);
   }
@@ -198,7 +205,10 @@ bool TimeSync::UpdateNow(bool force, bool final) {
   if (!force && !due) return false;
   ran_ = true;
   added_at_last_run_ = keyframes_added_;
-  Georeference g = Estimate();
+  const bool local = !final && have_observable_ && options_.local_search_s > 0.0 &&
+                     local_searches_ + 1 < options_.full_search_every;
+  local_searches_ = local ? local_searches_ + 1 : 0;
+  Georeference g = Estimate(local);
   g.keyframes_total = static_cast<int>(keyframes_.size());
   g.version = published_.version;
   char buf[160];

@@ -46,11 +46,20 @@ struct SyncKeyframe {
   TimestampNs t_v_ns = 0;  // video clock
   Eigen::Vector3d position_in_local = Eigen::Vector3d::Zero();  // camera centre, SLAM frame
   int map_id = 0;  // SLAM maps restarted after a loss get a new id; each has its own Sim3
+  // Viewing direction (camera +z), SLAM frame, for the nadir prior; zero when unknown.
+  Eigen::Vector3d optical_axis_in_local = Eigen::Vector3d::Zero();
 };
 
 struct TimeSyncOptions {
   double search_window_s = 10.0;  // coarse search of t_vg over centre +- this, s, >= 0
   double coarse_step_s = 0.2;     // grid step of the coarse search, s, > 0 (then refined /10)
+  // Once an estimate has found t_vg observable, the coarse search of the next ones looks only
+  // this far around it, s, >= 0 (0: the whole window every time): the grid over the whole
+  // window pairs every fix at 101 offsets, and on a long flight that grows with the square
+  // of its length. The whole window is searched again every full_search_every estimates
+  // (>= 1), and for the final one, so a wrong lock does not last.
+  double local_search_s = 1.0;
+  int full_search_every = 10;
   // Centre of the search, s. Unset: the median of (t_g - t_v) of fixes that carry a video
   // time (DJI SRT), else 0 (both clocks start together to within the window).
   std::optional<double> search_center_s;
@@ -82,6 +91,14 @@ struct TimeSyncOptions {
   // `run` published t_vg -4.9 s, then +8.7 s (truth +2.5 s) and a mosaic rolled until cameras
   // were under the ground. 0.05 is a cross-track spread of ~3 m on a 220 m lane.
   double min_planarity = 0.05;
+  // Nadir prior. The positions alone leave a map's tilt about its lanes to the GPS's vertical
+  // noise over the distance between lanes (the default flight: 0.48 deg, 0.8 m on the ground
+  // from 100 m). A mapping camera on a stabilised gimbal looks straight down to about this,
+  // 1-sigma per keyframe, deg (0: no prior); with it, the mean of the keyframes' viewing
+  // directions holds the tilt. It is used for a map only when, under the GPS alone, that
+  // mean is within 3 sigma (the GPS fit's tilt uncertainty and the prior's) of straight
+  // down: an oblique or pitched camera keeps the GPS's tilt. >= 0.
+  double nadir_sigma_deg = 1.0;
   std::optional<double> known_t_vg_s;  // photo folders: each photo carries its fix, t_vg = 0
   int max_iterations = 50;             // Ceres iterations per round, >= 1
 
@@ -155,7 +172,8 @@ class TimeSync {
 
  private:
   bool UpdateNow(bool force, bool final);
-  Georeference Estimate();
+  // `local`: the coarse search around the last observable t_vg (local_search_s).
+  Georeference Estimate(bool local);
   double MapChange(const Georeference& candidate) const;
   void Publish(Georeference candidate);
 
@@ -170,6 +188,9 @@ class TimeSync {
   Georeference published_;
   TimestampNs published_t_vg_ns_ = 0;
   TimestampNs last_t_vg_ns_ = 0;  // t_vg of the latest estimate
+  bool have_observable_ = false;      // some estimate found t_vg observable ...
+  TimestampNs observable_t_vg_ns_ = 0;  // ... the latest such t_vg
+  int local_searches_ = 0;            // estimates with a local search since the last full one
   struct Blend {
     Sim3d from;
     Sim3d to;

@@ -6,6 +6,7 @@
 #include <glog/logging.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 
 #include <algorithm>
@@ -33,6 +34,8 @@ struct MapTrack {
   HermiteTrack track;
   std::vector<Eigen::Vector3d> positions;
   std::vector<TimestampNs> t_v_ns;
+  std::vector<Eigen::Vector3d> axes;  // unit viewing directions of the keyframes that have one
+  double nadir_inv_sigma = 0.0;       // > 0: the nadir prior holds this map's tilt (1 / rad)
 };
 
 // A fix paired with a map: the map trajectory is evaluated at t_base_s - dt.
@@ -83,6 +86,24 @@ struct FixCost {
   double t_base_s_;
   Eigen::Vector3d p_;
   Eigen::Vector3d inv_sigma_;
+};
+
+// r = (R a)_{east, north} / sigma: a keyframe's viewing direction a (SLAM frame) turned into
+// ENU by the map's Sim3 rotation points straight down (the components are the tilt, rad).
+struct NadirCost {
+  NadirCost(const Eigen::Vector3d& axis, double inv_sigma) : axis_(axis), inv_sigma_(inv_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* q, T* r) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
+    const Eigen::Matrix<T, 3, 1> a = rotation * axis_.cast<T>();
+    r[0] = a[0] * T(inv_sigma_);
+    r[1] = a[1] * T(inv_sigma_);
+    return true;
+  }
+
+  Eigen::Vector3d axis_;
+  double inv_sigma_;
 };
 
 // Umeyama with inlier gating: refit on the points within max(gate, 3 robust sigmas), three
@@ -240,6 +261,14 @@ std::unique_ptr<ceres::Problem> BuildProblem(const std::vector<MapTrack>& maps,
     SimBlocks& b = fit->sims[pr.map];
     problem->AddResidualBlock(cost, loss, fit->dt, b.log_scale, b.q, b.t);
   }
+  for (size_t m = 0; m < maps.size(); ++m) {
+    if (!(maps[m].nadir_inv_sigma > 0.0)) continue;
+    for (const Eigen::Vector3d& a : maps[m].axes) {
+      problem->AddResidualBlock(new ceres::AutoDiffCostFunction<NadirCost, 2, 4>(
+                                    new NadirCost(a, maps[m].nadir_inv_sigma)),
+                                nullptr, fit->sims[m].q);
+    }
+  }
   if (!dt_free) problem->SetParameterBlockConstant(fit->dt);
   return problem;
 }
@@ -376,6 +405,7 @@ std::vector<MapTrack> BuildMapTracks(const std::map<int64_t, SyncKeyframe>& keyf
       mt.t_v_ns.push_back(kf->t_v_ns);
       times.push_back(NsToSeconds(kf->t_v_ns - *kf_origin));
       mt.positions.push_back(kf->position_in_local);
+      if (kf->optical_axis_in_local.squaredNorm() > 0.0) mt.axes.push_back(kf->optical_axis_in_local.normalized());
     }
     const double planarity = Planarity(mt.positions);
     if (mt.positions.size() < 3 || planarity <= options.min_planarity) {
@@ -391,17 +421,21 @@ std::vector<MapTrack> BuildMapTracks(const std::map<int64_t, SyncKeyframe>& keyf
   return maps;
 }
 
-// Coarse search: the grid over the window, then a grid ten times finer around the best; the
-// single offset 0 when t_vg is known.
+// Coarse search: the grid over `centre_dt` +- `half_window_s` (offsets from the search
+// centre; kept inside the window), then a grid ten times finer around the best; the single
+// offset 0 when t_vg is known.
 Candidate CoarseSearch(const std::vector<MapTrack>& maps, const std::vector<GpsSample>& samples,
-                       const std::vector<double>& t_base, const TimeSyncOptions& options) {
+                       const std::vector<double>& t_base, const TimeSyncOptions& options,
+                       double centre_dt, double half_window_s) {
   const double gate = options.outlier_gate_m;
   if (options.known_t_vg_s) return EvaluateOffset(0.0, maps, samples, t_base, gate);
   const double step = options.coarse_step_s;
   std::vector<Candidate> cands;
-  const int n = static_cast<int>(std::floor(options.search_window_s / step + 1e-9));
+  const int n = static_cast<int>(std::floor(half_window_s / step + 1e-9));
   for (int k = -n; k <= n; ++k) {
-    cands.push_back(EvaluateOffset(k * step, maps, samples, t_base, gate));
+    const double dt = centre_dt + k * step;
+    if (std::abs(dt) > options.search_window_s + 1e-9) continue;
+    cands.push_back(EvaluateOffset(dt, maps, samples, t_base, gate));
   }
   Candidate best = BestOf(cands);
   if (best.sims.empty()) return best;
@@ -431,9 +465,64 @@ bool FitRounds(const std::vector<MapTrack>& maps, const std::vector<GpsSample>& 
   return true;
 }
 
+// Turns the nadir prior on (MapTrack::nadir_inv_sigma) for each map whose keyframes' mean
+// viewing direction, under the GPS-only fit in *fit, is within 3 sigma of straight down:
+// sigma from the fit's tilt covariance (times variance_factor) and the prior's on the mean
+// (nadir_sigma / sqrt(n)). Says what it decided in *notes; true when some map takes it.
+bool ChooseNadirPrior(std::vector<MapTrack>* maps, const std::vector<GpsSample>& samples,
+                      const std::vector<Pair>& pairs, const std::vector<bool>& inlier, bool dt_free,
+                      double variance_factor, const TimeSyncOptions& options, FineFit* fit,
+                      std::string* notes) {
+  constexpr int kMinAxes = 5;
+  const double sigma_rad = options.nadir_sigma_deg * M_PI / 180.0;
+  if (!(sigma_rad > 0.0)) return false;
+  std::unique_ptr<ceres::Problem> problem = BuildProblem(*maps, samples, pairs, inlier, dt_free, 0.0, fit);
+  ceres::Covariance::Options cov_options;
+  cov_options.algorithm_type = ceres::DENSE_SVD;
+  cov_options.null_space_rank = -1;
+  cov_options.min_reciprocal_condition_number = 1e-14;
+  ceres::Covariance covariance(cov_options);
+  std::vector<std::pair<const double*, const double*>> blocks;
+  for (SimBlocks& b : fit->sims) blocks.push_back({b.q, b.q});
+  const bool have_cov = covariance.Compute(blocks, problem.get());
+  bool any = false;
+  char buf[240];
+  for (size_t m = 0; m < maps->size(); ++m) {
+    MapTrack& mt = (*maps)[m];
+    if (static_cast<int>(mt.axes.size()) < kMinAxes) continue;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& a : mt.axes) mean += a;
+    const Eigen::Vector3d down_local = fit->sims[m].Get().rotation * mean.normalized();
+    const double tilt = std::acos(std::clamp(-down_local.z(), -1.0, 1.0));
+    // Tangent of EigenQuaternionManifold: Plus(q, d) = [cos|d|, sin|d| d/|d|] * q, so a
+    // rotation by angle 2|d| about d in ENU; the tilt is about east and north.
+    double cov[9];
+    double gps_var = std::numeric_limits<double>::infinity();
+    if (have_cov && covariance.GetCovarianceBlockInTangentSpace(fit->sims[m].q, fit->sims[m].q, cov)) {
+      const Eigen::Matrix2d c = Eigen::Map<Eigen::Matrix3d>(cov).topLeftCorner<2, 2>();
+      gps_var = 4.0 * variance_factor * Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(c).eigenvalues().maxCoeff();
+    }
+    const double prior_var = sigma_rad * sigma_rad / static_cast<double>(mt.axes.size());
+    const double gate = 3.0 * std::sqrt(gps_var + prior_var);
+    if (tilt <= gate) {
+      mt.nadir_inv_sigma = 1.0 / sigma_rad;
+      any = true;
+      std::snprintf(buf, sizeof(buf), "%snadir prior on map %d (the GPS alone tilts its cameras %.2f deg)",
+                    notes->empty() ? "" : "; ", mt.map_id, tilt * 180.0 / M_PI);
+    } else {
+      std::snprintf(buf, sizeof(buf),
+                    "%sno nadir prior on map %d: its cameras look %.2f deg from straight down, more "
+                    "than the GPS fit allows (%.2f deg)",
+                    notes->empty() ? "" : "; ", mt.map_id, tilt * 180.0 / M_PI, gate * 180.0 / M_PI);
+    }
+    *notes += buf;
+  }
+  return any;
+}
+
 }  // namespace
 
-Georeference TimeSync::Estimate() {
+Georeference TimeSync::Estimate(bool local) {
   Georeference g;
   g.vertical = ToString(track_.vertical());
   const std::vector<GpsSample>& samples = track_.samples();
@@ -459,7 +548,10 @@ Georeference TimeSync::Estimate() {
   }
 
   const bool known = options_.known_t_vg_s.has_value();
-  const Candidate best = CoarseSearch(maps, samples, t_base, options_);
+  const Candidate best =
+      local ? CoarseSearch(maps, samples, t_base, options_, NsToSeconds(observable_t_vg_ns_ - center_ns_),
+                           options_.local_search_s)
+            : CoarseSearch(maps, samples, t_base, options_, 0.0, options_.search_window_s);
   if (best.sims.empty()) {
     g.status = "GPS and keyframes do not overlap in time within the search window";
     if (!notes.empty()) g.status += "; " + notes;
@@ -491,14 +583,21 @@ Georeference TimeSync::Estimate() {
     g.status = "fine fit failed (" + std::to_string(pairs.size()) + " fixes paired)";
     return g;
   }
+  const int num_params = (known ? 0 : 1) + 7 * static_cast<int>(fit.sims.size());
+  auto variance_factor_of = [num_params](const Classification& c) {
+    return std::max(1.0, c.sum_chi2 / std::max(1, c.components - num_params));
+  };
+  if (ChooseNadirPrior(&fitted, samples, pairs, inlier, !known, variance_factor_of(cls), options_, &fit, &notes) &&
+      !FitRounds(fitted, samples, t_base, !known, known ? 0.0 : kEdgeMarginS, options_, &fit, &inlier,
+                 &pairs, &cls)) {
+    g.status = "fine fit with the nadir prior failed (" + std::to_string(pairs.size()) + " fixes paired)";
+    return g;
+  }
+  const double variance_factor = variance_factor_of(cls);
   // The covariance and observability on the inliers without the robust loss: the outliers are
   // out, and Cauchy's down-weighting of good fixes would inflate sigma by ~15-30 %.
   std::unique_ptr<ceres::Problem> problem =
       BuildProblem(fitted, samples, pairs, inlier, !known, 0.0, &fit);
-
-  const int num_params = (known ? 0 : 1) + 7 * static_cast<int>(fit.sims.size());
-  const double dof = std::max(1, cls.components - num_params);
-  const double variance_factor = std::max(1.0, cls.sum_chi2 / dof);
   if (known) {
     g.t_vg_known = true;
     g.t_vg_observable = true;
@@ -540,6 +639,10 @@ Georeference TimeSync::Estimate() {
   // Results; the GPS track forgets the outliers among the fixes this fit judged.
   last_t_vg_ns_ = center_ns_ + SecondsToNs(fit.dt[0]);
   g.t_vg_s = NsToSeconds(last_t_vg_ns_);
+  if (g.t_vg_observable && !known) {
+    have_observable_ = true;
+    observable_t_vg_ns_ = last_t_vg_ns_;
+  }
   for (size_t m = 0; m < fitted.size(); ++m) g.enu_from_local[fitted[m].map_id] = fit.sims[m].Get();
   g.fixes_used = cls.inliers;
   g.fixes_rejected = cls.outliers;

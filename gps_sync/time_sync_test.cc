@@ -192,6 +192,10 @@ TEST(TimeSyncOptions, CheckNamesTheField) {
   EXPECT_FALSE(o.Check(&reason));
   EXPECT_EQ(reason.rfind("known_t_vg_s:", 0), 0u) << reason;
   o = TimeSyncOptions();
+  o.full_search_every = 0;
+  EXPECT_FALSE(o.Check(&reason));
+  EXPECT_EQ(reason.rfind("full_search_every:", 0), 0u) << reason;
+  o = TimeSyncOptions();
   o.default_vacc_m = -1;
   EXPECT_THROW(TimeSync({}, LocalEnu(kOrigin), o), std::invalid_argument);
 }
@@ -264,6 +268,102 @@ TEST(TimeSync, ContinuousScheduleAndHistory) {
   EXPECT_GT(last.keyframes_total, static_cast<int>(d.keyframes.size()) - 5);
   std::printf("[measured] continuous: %zu estimates, %d published; latest t_vg err %+.2f ms\n",
               sync.history().size(), published, (last.t_vg_s - 2.7) * 1e3);
+}
+
+// Once t_vg is observable the coarse search looks 1 s around it (the whole window every 10th
+// estimate): every estimate of a continuous run is the one the whole window gives (the fine
+// fit starts from another grid point, and converges to within a fraction of a millisecond;
+// sigma is a few ms).
+TEST(TimeSync, LocalSearchGivesTheWholeWindowsEstimates) {
+  const Scenario sc = LawnmowerScenario(-4.3, 7);
+  const SimData d = Simulate(sc);
+  TimeSyncOptions local;
+  local.every_n_keyframes = 10;
+  TimeSyncOptions whole = local;
+  whole.local_search_s = 0.0;
+  TimeSync local_sync(d.fixes, LocalEnu(kOrigin), local);
+  TimeSync whole_sync(d.fixes, LocalEnu(kOrigin), whole);
+  for (const SyncKeyframe& kf : d.keyframes) {
+    local_sync.AddKeyframe(kf);
+    local_sync.Update();
+    whole_sync.AddKeyframe(kf);
+    whole_sync.Update();
+  }
+  local_sync.UpdateFinal();
+  whole_sync.UpdateFinal();
+  ASSERT_EQ(local_sync.history().size(), whole_sync.history().size());
+  ASSERT_GT(local_sync.history().size(), 12u);
+  int observable = 0;
+  for (size_t i = 0; i < local_sync.history().size(); ++i) {
+    const Georeference& a = local_sync.history()[i];
+    const Georeference& b = whole_sync.history()[i];
+    ASSERT_EQ(a.valid, b.valid) << "estimate " << i;
+    EXPECT_EQ(a.published, b.published) << "estimate " << i;
+    EXPECT_EQ(a.t_vg_observable, b.t_vg_observable) << "estimate " << i;
+    EXPECT_NEAR(a.t_vg_s, b.t_vg_s, 1e-3) << "estimate " << i;
+    observable += a.t_vg_observable ? 1 : 0;
+  }
+  EXPECT_GT(observable, 8);
+  EXPECT_LE(std::abs(local_sync.published().t_vg_s - sc.t_vg_s), 0.020);
+}
+
+// Tilt of a fitted map's Sim3 against the truth, deg (the angle its error rotation moves
+// the vertical by).
+double TiltErrorDeg(const TimeSync& sync) {
+  const Eigen::Quaterniond err =
+      sync.published().enu_from_local.at(0).rotation * TrueEnuFromLocal(0).rotation.inverse();
+  return std::acos(std::clamp((err * Eigen::Vector3d::UnitZ()).z(), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+// Keyframe viewing directions in the SLAM frame: straight down turned by `tilt_north_deg`
+// toward north, with 1 deg of independent jitter per axis.
+void AddAxes(SimData* d, double tilt_north_deg, uint64_t seed) {
+  Rng rng(seed, 7);
+  const double j = M_PI / 180.0, t = tilt_north_deg * M_PI / 180.0;
+  for (SyncKeyframe& kf : d->keyframes) {
+    const Eigen::Vector3d enu(rng.Gaussian(j), std::sin(t) + rng.Gaussian(j), -std::cos(t));
+    kf.optical_axis_in_local = TrueEnuFromLocal(kf.map_id).Inverse().rotation * enu.normalized();
+  }
+}
+
+// Two lanes 60 m apart leave the tilt about them to the GPS's 4 m vertical noise; a nadir
+// camera's viewing directions hold it. A camera that looks 5 deg north keeps the GPS's tilt.
+TEST(TimeSync, NadirPriorHoldsTheTiltAndLeavesAnObliqueCameraAlone) {
+  Scenario sc;
+  sc.truth = Lawnmower(2);
+  sc.duration_s = LawnmowerDuration(2);
+  sc.t_vg_s = 1.3;
+  TimeSyncOptions none;
+  none.nadir_sigma_deg = 0.0;
+  double sq_with = 0, sq_without = 0, sq_oblique = 0;
+  const int runs = 6;
+  for (int k = 0; k < runs; ++k) {
+    sc.seed = 40 + k;
+    SimData d = Simulate(sc);
+    AddAxes(&d, 0.0, sc.seed);
+    TimeSync with(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+    TimeSync without(d.fixes, LocalEnu(kOrigin), none);
+    RunBatch(&with, d);
+    RunBatch(&without, d);
+    ASSERT_TRUE(with.published().valid && without.published().valid);
+    EXPECT_NE(with.published().status.find("nadir prior on map 0"), std::string::npos) << with.published().status;
+    EXPECT_LE(std::abs(with.published().t_vg_s - sc.t_vg_s), 0.020);
+    sq_with += std::pow(TiltErrorDeg(with), 2);
+    sq_without += std::pow(TiltErrorDeg(without), 2);
+    AddAxes(&d, 5.0, sc.seed);
+    TimeSync oblique(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+    RunBatch(&oblique, d);
+    ASSERT_TRUE(oblique.published().valid);
+    EXPECT_NE(oblique.published().status.find("no nadir prior on map 0"), std::string::npos)
+        << oblique.published().status;
+    sq_oblique += std::pow(TiltErrorDeg(oblique) - TiltErrorDeg(without), 2);
+  }
+  const double with_deg = std::sqrt(sq_with / runs), without_deg = std::sqrt(sq_without / runs);
+  std::printf("[measured] Sim3 tilt error RMS over %d flights: %.3f deg with the nadir prior, %.3f deg "
+              "without\n", runs, with_deg, without_deg);
+  EXPECT_LT(with_deg, 0.5 * without_deg);
+  EXPECT_LT(with_deg, 0.1);
+  EXPECT_LT(std::sqrt(sq_oblique / runs), 1e-6);  // the oblique camera's fit is the GPS's alone
 }
 
 TEST(TimeSync, StraightFlightIsNotObservable) {
