@@ -6,6 +6,7 @@
 //   blender_benchmark prepare FLIGHT PATCHES [max_keyframes]  rectify every keyframe once
 //   blender_benchmark orthofuse PATCHES OUT_DIR [budget_mb [nokeep]]  TiledBlender, one core
 //                                                           (nokeep: keep_keyframes off)
+//   blender_benchmark orthofuse-repeat PATCHES [first [n [reps]]]  min CPU per keyframe over reps
 //   blender_benchmark opencv-batch PATCHES OUT_DIR            feed all once, blend once
 //   blender_benchmark opencv-incremental PATCHES OUT_DIR [k,k,...]  re-blend after keyframe k
 //
@@ -444,6 +445,40 @@ int RunOpenCvIncremental(const Setup& s, std::vector<int> ks) {
   return 0;
 }
 
+// ---- orthofuse-repeat: the same keyframes blended REPS times, min CPU per keyframe --------
+// Keyframes FIRST..FIRST+N-1 are read into memory once; each repetition blends them into a
+// fresh TiledBlender (keep_keyframes off, default budget) and collapses the dirty tiles. Per
+// keyframe the least thread CPU time over the repetitions is kept: on this shared machine
+// other processes only ever add to a step, so the minimum is the figure least disturbed by
+// them (compare two builds with it; the first keyframe of each repetition creates all its
+// tiles).
+int RunOrthofuseRepeat(const std::string& patches, int first, int n, int reps) {
+  cv::setNumThreads(1);
+  std::vector<Patch> in;
+  for (int i = first; i < first + n; ++i) in.push_back(ReadPatch(PatchPath(patches, i)));
+  std::vector<double> best(in.size(), 1e30);
+  for (int r = 0; r < reps; ++r) {
+    TiledBlender::Options options;
+    options.keep_keyframes = false;
+    options.tile.num_bands = kNumBands;
+    options.tile.tile_size_px = kTilePx;
+    TiledBlender blender(options);
+    std::map<TileKey, cv::Mat> mosaic;
+    for (size_t i = 0; i < in.size(); ++i) {
+      const double c0 = ThreadCpuMs();
+      blender.AddKeyframe(static_cast<int64_t>(i), in[i].bgr, in[i].weight, in[i].offset);
+      for (const TileKey& key : blender.TakeDirtyTiles()) mosaic[key] = blender.CollapseTile(key.col, key.row);
+      benchmark::ClobberMemory();
+      best[i] = std::min(best[i], ThreadCpuMs() - c0);
+    }
+  }
+  Say("keyframes", static_cast<double>(in.size()));
+  Say("reps", reps);
+  Say("min_cpu_ms_median", Quantile(best, 0.5));  // per keyframe: min over the repetitions
+  Say("min_cpu_ms_mean", Sum(best) / static_cast<double>(best.size()));
+  return 0;
+}
+
 std::vector<int> ParseKs(const std::string& text) {
   std::vector<int> ks;
   std::stringstream in(text);
@@ -463,12 +498,17 @@ int Main(int argc, char** argv) {
                              (keep ? "" : "_nokeep");
     return RunOrthofuse(LoadSetup(argv[2], argv[3]), budget, keep, name);
   }
+  if (argc >= 3 && mode == "orthofuse-repeat") {
+    return RunOrthofuseRepeat(argv[2], argc > 3 ? std::stoi(argv[3]) : 10, argc > 4 ? std::stoi(argv[4]) : 12,
+                              argc > 5 ? std::stoi(argv[5]) : 3);
+  }
   if (argc >= 4 && mode == "opencv-batch") return RunOpenCvBatch(LoadSetup(argv[2], argv[3]));
   if (argc >= 4 && mode == "opencv-incremental")
     return RunOpenCvIncremental(LoadSetup(argv[2], argv[3]), argc > 4 ? ParseKs(argv[4]) : std::vector<int>());
   std::fprintf(stderr,
                "usage: blender_benchmark prepare FLIGHT PATCHES [max_keyframes]\n"
                "       blender_benchmark orthofuse PATCHES OUT_DIR [memory_budget_mb [nokeep]]\n"
+               "       blender_benchmark orthofuse-repeat PATCHES [first [count [reps]]]\n"
                "       blender_benchmark opencv-batch PATCHES OUT_DIR\n"
                "       blender_benchmark opencv-incremental PATCHES OUT_DIR [k1,k2,...]\n");
   return 2;

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <new>
+#include <vector>
 
 #include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
@@ -17,6 +18,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "blender/multiband_tile_pyr_up.h"
 #include "blender/tile_store.h"
 
 namespace orthofuse {
@@ -66,6 +68,15 @@ inline __m128 Select(__m128 mask, __m128 a, __m128 b) {
 // All bits set in lanes 0..2 (colour), clear in lane 3 (weight).
 inline __m128 ColourMask() { return _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1)); }
 inline __m128 Broadcast3(__m128 v) { return _mm_shuffle_ps(v, v, _MM_SHUFFLE(3, 3, 3, 3)); }
+// Lane 3 (the weight) of four pixels p0..p3, in lanes 0..3.
+inline __m128 Weights4(__m128 p0, __m128 p1, __m128 p2, __m128 p3) {
+  return _mm_movehl_ps(_mm_unpackhi_ps(p2, p3), _mm_unpackhi_ps(p0, p1));
+}
+// Lane k of v in all four lanes.
+template <int k>
+inline __m128 Lane(__m128 v) {
+  return _mm_shuffle_ps(v, v, _MM_SHUFFLE(k, k, k, k));
+}
 // A store that bypasses the cache (no read-for-ownership of the destination line) when
 // `stream`; `p` must then be 16-byte aligned.
 inline void Store(float* p, __m128 v, bool stream) {
@@ -98,6 +109,28 @@ inline __m128 LoadBgr1(const uchar* p) {
 }
 #endif
 
+using multiband_internal::kOwnPyrUp;
+#if defined(__SSE2__)
+using multiband_internal::PyrUpPairs;
+#endif
+
+// True if PyrUpPairs() takes `src`.
+bool OwnPyrUp(const cv::Mat& src) {
+  return kOwnPyrUp && src.type() == CV_32FC4 && src.cols >= 2 && src.rows >= 2;
+}
+
+// cv::pyrUp(src, *dst, dst->size()) for dst twice the size of src, bit for bit.
+void PyrUp4(const cv::Mat& src, cv::Mat* dst) {
+#if defined(__SSE2__)
+  if (OwnPyrUp(src) && dst->type() == CV_32FC4 && dst->cols == 2 * src.cols &&
+      dst->rows == 2 * src.rows) {
+    PyrUpPairs(src, [dst](int y) { return dst->ptr<float>(y); }, [](int) {});
+    return;
+  }
+#endif
+  cv::pyrUp(src, *dst, dst->size());
+}
+
 // Level 0 of the pyramid inside `inner`: (I·w for B, G, R; w).
 template <typename T>
 void Premultiply(const cv::Mat& bgr, const cv::Mat& weight, const cv::Rect& inner,
@@ -107,7 +140,34 @@ void Premultiply(const cv::Mat& bgr, const cv::Mat& weight, const cv::Rect& inne
     const T* in = bgr.ptr<T>(y);
     const float* w = weight.ptr<float>(y);
     float* out = base->ptr<float>(y + inner.y) + 4 * inner.x;
-    for (int x = 0; x < bgr.cols; ++x) {
+    int x = 0;
+#if defined(__SSE2__)
+    if (sizeof(T) == 1) {  // 8-bit: four pixels from one 16-byte load, while it stays in the row
+      const uchar* bytes = reinterpret_cast<const uchar*>(in);
+      const __m128i zero = _mm_setzero_si128();
+      const __m128 colour = ColourMask(), one3 = _mm_set_ps(1.0f, 0.0f, 0.0f, 0.0f);
+      const __m128 zero_ps = _mm_setzero_ps();
+      for (; x + 6 <= bgr.cols; x += 4) {
+        const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(bytes + 3 * x));
+        const __m128i lo = _mm_unpacklo_epi8(v, zero), hi = _mm_unpackhi_epi8(v, zero);
+        const __m128 a = _mm_cvtepi32_ps(_mm_unpacklo_epi16(lo, zero));  // B0 G0 R0 B1
+        const __m128 b = _mm_cvtepi32_ps(_mm_unpackhi_epi16(lo, zero));  // G1 R1 B2 G2
+        const __m128 c = _mm_cvtepi32_ps(_mm_unpacklo_epi16(hi, zero));  // R2 B3 G3 R3
+        const __m128 t = _mm_shuffle_ps(a, b, _MM_SHUFFLE(1, 0, 3, 3));   // B1 B1 G1 R1
+        const __m128 p0 = _mm_or_ps(_mm_and_ps(a, colour), one3);
+        const __m128 p1 = _mm_or_ps(_mm_and_ps(_mm_shuffle_ps(t, t, _MM_SHUFFLE(3, 3, 2, 0)), colour), one3);
+        const __m128 p2 = _mm_or_ps(_mm_and_ps(_mm_shuffle_ps(b, c, _MM_SHUFFLE(0, 0, 3, 2)), colour), one3);
+        const __m128 p3 = _mm_or_ps(_mm_and_ps(_mm_shuffle_ps(c, c, _MM_SHUFFLE(3, 3, 2, 1)), colour), one3);
+        // max(0, w) = (0 > w ? 0 : w) is std::max(w, 0.0f) bit for bit (NaN and -0 included).
+        const __m128 w4 = _mm_max_ps(zero_ps, _mm_loadu_ps(w + x));
+        Store(out + 4 * x, _mm_mul_ps(p0, Lane<0>(w4)), stream);  // lane 3: 1·w = w
+        Store(out + 4 * x + 4, _mm_mul_ps(p1, Lane<1>(w4)), stream);
+        Store(out + 4 * x + 8, _mm_mul_ps(p2, Lane<2>(w4)), stream);
+        Store(out + 4 * x + 12, _mm_mul_ps(p3, Lane<3>(w4)), stream);
+      }
+    }
+#endif
+    for (; x < bgr.cols; ++x) {
       const float wx = std::max(w[x], 0.0f);
 #if defined(__SSE2__)
       // 8-bit: four bytes at once (not for the row's last pixel, whose 4th byte may lie
@@ -149,14 +209,30 @@ void BandPass(const cv::Mat& gauss, const cv::Mat* up, cv::Mat* filled, cv::Mat*
 #if defined(__SSE2__)
     const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
     const __m128 colour = ColourMask();
-    for (int x = 0; x < gauss.cols; ++x) {
-      const __m128 gv = _mm_loadu_ps(g + 4 * x);
+    // One pixel; `inv` = 1 / its weight in every lane.
+    auto pixel = [&](int x, __m128 gv, __m128 inv) {
       const __m128 w = Broadcast3(gv);
       const __m128 has = _mm_cmpgt_ps(w, tiny);
       const __m128 uv = u ? _mm_loadu_ps(u + 4 * x) : _mm_setzero_ps();
-      const __m128 n = Select(has, _mm_mul_ps(gv, _mm_div_ps(one, w)), uv);
+      const __m128 n = Select(has, _mm_mul_ps(gv, inv), uv);
       if (f) _mm_storeu_ps(f + 4 * x, _mm_and_ps(n, colour));
       Store(o + 4 * x, Select(colour, _mm_mul_ps(_mm_sub_ps(n, uv), w), w), stream);
+    };
+    int x = 0;
+    // Four pixels per division (the same quotient per lane as one division per pixel). All
+    // four are loaded before any is stored: `band` may be `gauss`.
+    for (; x + 4 <= gauss.cols; x += 4) {
+      const __m128 p0 = _mm_loadu_ps(g + 4 * x), p1 = _mm_loadu_ps(g + 4 * x + 4);
+      const __m128 p2 = _mm_loadu_ps(g + 4 * x + 8), p3 = _mm_loadu_ps(g + 4 * x + 12);
+      const __m128 inv = _mm_div_ps(one, Weights4(p0, p1, p2, p3));
+      pixel(x, p0, Lane<0>(inv));
+      pixel(x + 1, p1, Lane<1>(inv));
+      pixel(x + 2, p2, Lane<2>(inv));
+      pixel(x + 3, p3, Lane<3>(inv));
+    }
+    for (; x < gauss.cols; ++x) {
+      const __m128 gv = _mm_loadu_ps(g + 4 * x);
+      pixel(x, gv, _mm_div_ps(one, Broadcast3(gv)));
     }
 #else
     for (int x = 0; x < gauss.cols; ++x) {
@@ -216,6 +292,8 @@ bool ValidPatch(const cv::Mat& bgr, const cv::Mat& weight, int num_bands) {
 
 }  // namespace
 
+void PyrUpExact(const cv::Mat& src, cv::Mat* dst) { PyrUp4(src, dst); }
+
 cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands) {
   // Aligning to q = 2^(B-1) makes every band an exact halving on the global band grid. The
   // margin keeps the coarse weight tails (they spread < 2 coarse px past the patch) plus a
@@ -256,9 +334,20 @@ cv::Mat PyramidBuilder::BandPasses(int last) {
     cv::Mat filled = b > 0 ? View(&filled_storage_[b % 2], band.size()) : cv::Mat();
     if (b == top) {
       BandPass(band, nullptr, b > 0 ? &filled : nullptr, &band);
+    } else if (OwnPyrUp(coarser) && band.cols == 2 * coarser.cols && band.rows == 2 * coarser.rows) {
+      // Each pair of upsampled rows goes through the band pass at once, from the cache: no
+      // upsampled level is written whole and read back (band 1's is ~10 MB at 1080p).
+      cv::Mat up = View(&up_storage_, cv::Size(band.cols, 2));
+#if defined(__SSE2__)
+      PyrUpPairs(coarser, [&up](int y) { return up.ptr<float>(y & 1); }, [&](int y) {
+        const cv::Range rows(2 * y, 2 * y + 2);
+        cv::Mat out = band.rowRange(rows), fill = b > 0 ? filled.rowRange(rows) : cv::Mat();
+        BandPass(out, &up, b > 0 ? &fill : nullptr, &out);
+      });
+#endif
     } else {
       cv::Mat up = View(&up_storage_, band.size());
-      cv::pyrUp(coarser, up, up.size());
+      PyrUp4(coarser, &up);
       BandPass(band, &up, b > 0 ? &filled : nullptr, &band);
     }
     coarser = filled;
@@ -355,7 +444,7 @@ void PyramidBuilder::ForEachBand0Strip(const std::function<void(const cv::Mat& r
     PremultiplyRows(y0, &band);
     const int i0 = std::max(0, y0 / 2 - 1), i1 = std::min(filled1_.rows, y1 / 2 + 1);
     cv::Mat up = View(&up_storage_, cv::Size(w, 2 * (i1 - i0)));
-    cv::pyrUp(filled1_.rowRange(i0, i1), up, up.size());
+    PyrUp4(filled1_.rowRange(i0, i1), &up);
     const cv::Mat up_rows = up.rowRange(y0 - 2 * i0, y1 - 2 * i0);
     BandPass(band, &up_rows, nullptr, &band);
     add(band, y0);
@@ -374,7 +463,7 @@ size_t PyramidBuilder::MemoryBytes() const {
 }
 
 size_t MultibandTile::CollapseBuffers::MemoryBytes() const {
-  return Bytes(result[0]) + Bytes(result[1]) + Bytes(up);
+  return Bytes(result[0]) + Bytes(result[1]) + Bytes(up) + Bytes(band1);
 }
 
 ContributionPyramid BuildContributionPyramid(const cv::Mat& bgr, const cv::Mat& weight,
@@ -552,73 +641,94 @@ cv::Mat MultibandTile::Collapse() const {
   return Collapse(&buffers);
 }
 
-// Only what the core needs is collapsed: the core at band 0 and, at each coarser band, the
-// pixels pyrUp reads for the finer band's region plus one on each side, clamped to the
-// accumulators. Inside that region pyrUp and Normalise see exactly the inputs they would see
-// over the whole accumulators (pyrUp's border reflection falls outside it, or on the same
-// accumulator border), so the core comes out bit-identical, with ~40 % less work.
-cv::Mat MultibandTile::Collapse(CollapseBuffers* buffers) const {
-  const int top = options_.num_bands - 1;
-  const int apron = ApronPx(options_.num_bands);
-  const int n = options_.tile_size_px;
-  // [lo[b], hi[b]): the band-b region (accumulator px, the same in x and y).
-  std::vector<int> lo(top + 1), hi(top + 1);
-  lo[0] = apron;
-  hi[0] = apron + n;
+namespace {
+
+// [lo[b], hi[b]): the band-b region that Collapse() works on (accumulator px, the same in x
+// and y): the core at band 0 and, at each coarser band, the pixels pyrUp reads for the finer
+// band's region plus one on each side, clamped to the accumulators (`cols[b]`).
+void CollapseRegions(int apron, int n, const std::vector<cv::Mat>& acc, std::vector<int>* lo,
+                     std::vector<int>* hi) {
+  const int top = static_cast<int>(acc.size()) - 1;
+  lo->assign(top + 1, 0);
+  hi->assign(top + 1, 0);
+  (*lo)[0] = apron;
+  (*hi)[0] = apron + n;
   for (int b = 1; b <= top; ++b) {
-    lo[b] = std::max(0, lo[b - 1] / 2 - 1);
-    hi[b] = std::min(acc_[b].cols, (hi[b - 1] + 1) / 2 + 1);
+    (*lo)[b] = std::max(0, (*lo)[b - 1] / 2 - 1);
+    (*hi)[b] = std::min(acc[b].cols, ((*hi)[b - 1] + 1) / 2 + 1);
   }
-  auto region = [&](int b) { return cv::Rect(lo[b], lo[b], hi[b] - lo[b], hi[b] - lo[b]); };
-  cv::Mat result = View(&buffers->result[0], region(top).size());
-  Normalise(acc_[top](region(top)), nullptr, &result);
-  int current = 0;  // buffers->result[current] holds `result`
-  cv::Mat bgra(n, n, CV_8UC4);
-  for (int b = top - 1; b >= 0; --b) {
-    // pyrUp of band b+1's region covers band-b px [2·lo[b+1], 2·hi[b+1]) ⊇ region(b).
-    const int m = 2 * (hi[b + 1] - lo[b + 1]);
-    cv::Mat upsampled = View(&buffers->up, cv::Size(m, m));
-    cv::pyrUp(result, upsampled, upsampled.size());
-    const cv::Mat up = upsampled(region(b) - cv::Point(2 * lo[b + 1], 2 * lo[b + 1]));
-    const cv::Mat acc = acc_[b](region(b));
-    if (b > 0) {
-      current = 1 - current;
-      result = View(&buffers->result[current], acc.size());
-      Normalise(acc, &up, &result);
-      continue;
-    }
-    // Band 0: normalise, add, round to 8 bits and set alpha in one pass over the core.
-    const float eps = static_cast<float>(options_.alpha_weight_eps);
-    for (int y = 0; y < n; ++y) {
-      const float* s = acc.ptr<float>(y);
-      const float* a = up.ptr<float>(y);
-      uchar* out = bgra.ptr<uchar>(y);
+}
+
+// The final pass of one core row: normalise band 0 (`s`, n pixels), add the upsampled
+// coarser colour `a`, round to 8 bits and set alpha where the weight sum > eps.
+// `out` is written with streaming stores if it is 16-byte aligned (the caller then issues
+// an _mm_sfence() before the row is read).
+void FinalRow(const float* s, const float* a, int n, float eps, uchar* out) {
 #if defined(__SSE2__)
-      const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
-      for (int x = 0; x < n; ++x) {
-        const __m128 sv = _mm_loadu_ps(s + 4 * x);
-        const __m128 w = Broadcast3(sv);
-        const __m128 inv = _mm_and_ps(_mm_cmpgt_ps(w, tiny), _mm_div_ps(one, w));
-        const __m128i c = _mm_cvtps_epi32(_mm_add_ps(_mm_mul_ps(sv, inv), _mm_loadu_ps(a + 4 * x)));
-        const __m128i c8 = _mm_packus_epi16(_mm_packs_epi32(c, c), _mm_setzero_si128());
-        uint32_t pixel = static_cast<uint32_t>(_mm_cvtsi128_si32(c8)) & 0x00ffffffu;
-        if (s[4 * x + 3] > eps) pixel |= 0xff000000u;
-        std::memcpy(out + 4 * x, &pixel, 4);
-      }
-#else
-      for (int x = 0; x < n; ++x) {
-        const float w = s[4 * x + 3];
-        const float inv = w > kTinyWeight ? 1.0f / w : 0.0f;
-        for (int k = 0; k < 3; ++k) {
-          out[4 * x + k] = cv::saturate_cast<uchar>(s[4 * x + k] * inv + a[4 * x + k]);
-        }
-        out[4 * x + 3] = w > eps ? 255 : 0;
-      }
-#endif
+  const bool stream = reinterpret_cast<uintptr_t>(out) % 16 == 0;
+  const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
+  int x = 0;
+  // Four pixels at a time: one division for their four weights (the same IEEE quotient per
+  // lane as one division per pixel), 16 bytes stored at once.
+  const __m128 eps4 = _mm_set1_ps(eps);
+  const __m128i colour_bytes = _mm_set1_epi32(0x00ffffff);
+  const __m128i alpha_byte = _mm_set1_epi32(static_cast<int>(0xff000000u));
+  for (; x + 4 <= n; x += 4) {
+    const __m128 p0 = _mm_loadu_ps(s + 4 * x), p1 = _mm_loadu_ps(s + 4 * x + 4);
+    const __m128 p2 = _mm_loadu_ps(s + 4 * x + 8), p3 = _mm_loadu_ps(s + 4 * x + 12);
+    const __m128 w = Weights4(p0, p1, p2, p3);
+    const __m128 inv = _mm_and_ps(_mm_cmpgt_ps(w, tiny), _mm_div_ps(one, w));
+    const __m128i c0 = _mm_cvtps_epi32(_mm_add_ps(_mm_mul_ps(p0, Lane<0>(inv)), _mm_loadu_ps(a + 4 * x)));
+    const __m128i c1 = _mm_cvtps_epi32(_mm_add_ps(_mm_mul_ps(p1, Lane<1>(inv)), _mm_loadu_ps(a + 4 * x + 4)));
+    const __m128i c2 = _mm_cvtps_epi32(_mm_add_ps(_mm_mul_ps(p2, Lane<2>(inv)), _mm_loadu_ps(a + 4 * x + 8)));
+    const __m128i c3 = _mm_cvtps_epi32(_mm_add_ps(_mm_mul_ps(p3, Lane<3>(inv)), _mm_loadu_ps(a + 4 * x + 12)));
+    __m128i px = _mm_packus_epi16(_mm_packs_epi32(c0, c1), _mm_packs_epi32(c2, c3));
+    px = _mm_or_si128(_mm_and_si128(px, colour_bytes),
+                      _mm_and_si128(_mm_castps_si128(_mm_cmpgt_ps(w, eps4)), alpha_byte));
+    // Streamed: the collapsed tile is fresh memory, written once here and read much later
+    // (by the tile writer), so a normal store would first read every line from memory.
+    if (stream) {
+      _mm_stream_si128(reinterpret_cast<__m128i*>(out + 4 * x), px);
+    } else {
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 4 * x), px);
     }
   }
-  if (top == 0) {  // one band: the normalised core itself
+  for (; x < n; ++x) {
+    const __m128 sv = _mm_loadu_ps(s + 4 * x);
+    const __m128 w = Broadcast3(sv);
+    const __m128 inv = _mm_and_ps(_mm_cmpgt_ps(w, tiny), _mm_div_ps(one, w));
+    const __m128i c = _mm_cvtps_epi32(_mm_add_ps(_mm_mul_ps(sv, inv), _mm_loadu_ps(a + 4 * x)));
+    const __m128i c8 = _mm_packus_epi16(_mm_packs_epi32(c, c), _mm_setzero_si128());
+    uint32_t pixel = static_cast<uint32_t>(_mm_cvtsi128_si32(c8)) & 0x00ffffffu;
+    if (s[4 * x + 3] > eps) pixel |= 0xff000000u;
+    std::memcpy(out + 4 * x, &pixel, 4);
+  }
+#else
+  for (int x = 0; x < n; ++x) {
+    const float w = s[4 * x + 3];
+    const float inv = w > kTinyWeight ? 1.0f / w : 0.0f;
+    for (int k = 0; k < 3; ++k) {
+      out[4 * x + k] = cv::saturate_cast<uchar>(s[4 * x + k] * inv + a[4 * x + k]);
+    }
+    out[4 * x + 3] = w > eps ? 255 : 0;
+  }
+#endif
+}
+
+}  // namespace
+
+// Only what the core needs is collapsed (CollapseRegions): inside that region pyrUp and
+// Normalise see exactly the inputs they would see over the whole accumulators (pyrUp's
+// border reflection falls outside it, or on the same accumulator border), so the core comes
+// out bit-identical, with ~40 % less work.
+cv::Mat MultibandTile::Collapse(CollapseBuffers* buffers) const {
+  const int n = options_.tile_size_px;
+  cv::Mat bgra(n, n, CV_8UC4);
+  if (options_.num_bands == 1) {  // one band: the normalised core itself
+    const int apron = ApronPx(1);
     const float eps = static_cast<float>(options_.alpha_weight_eps);
+    cv::Mat result = View(&buffers->result[0], cv::Size(n, n));
+    Normalise(acc_[0](cv::Rect(apron, apron, n, n)), nullptr, &result);
     for (int y = 0; y < n; ++y) {
       const float* c = result.ptr<float>(y);
       const float* w = acc_[0].ptr<float>(y + apron) + 4 * apron;
@@ -628,8 +738,56 @@ cv::Mat MultibandTile::Collapse(CollapseBuffers* buffers) const {
         out[4 * x + 3] = w[4 * x + 3] > eps ? 255 : 0;
       }
     }
+    return bgra;
   }
+  const cv::Mat band1 = CollapseCoarse(buffers, &buffers->band1);
+  CollapseRows(band1, 0, n, buffers, &bgra);
   return bgra;
+}
+
+cv::Mat MultibandTile::CollapseCoarse(CollapseBuffers* buffers, cv::Mat* band1_storage) const {
+  const int top = options_.num_bands - 1;
+  if (top < 1) return cv::Mat();
+  std::vector<int> lo, hi;
+  CollapseRegions(ApronPx(options_.num_bands), options_.tile_size_px, acc_, &lo, &hi);
+  auto region = [&](int b) { return cv::Rect(lo[b], lo[b], hi[b] - lo[b], hi[b] - lo[b]); };
+  cv::Mat result = View(top == 1 ? band1_storage : &buffers->result[0], region(top).size());
+  Normalise(acc_[top](region(top)), nullptr, &result);
+  int current = 0;  // buffers->result[current] holds `result` (b > 1)
+  for (int b = top - 1; b >= 1; --b) {
+    // pyrUp of band b+1's region covers band-b px [2·lo[b+1], 2·hi[b+1]) ⊇ region(b).
+    const int m = 2 * (hi[b + 1] - lo[b + 1]);
+    cv::Mat upsampled = View(&buffers->up, cv::Size(m, m));
+    PyrUp4(result, &upsampled);
+    const cv::Mat up = upsampled(region(b) - cv::Point(2 * lo[b + 1], 2 * lo[b + 1]));
+    current = 1 - current;
+    result = View(b == 1 ? band1_storage : &buffers->result[current], region(b).size());
+    Normalise(acc_[b](region(b)), &up, &result);
+  }
+  return result;
+}
+
+// pyrUp's output rows 2i, 2i+1 read input rows i-1..i+1 (reflected at the borders), so the
+// upsampled rows [u0, u1) are exact from band-1 rows [u0/2 - 1, (u1+1)/2 + 1) clamped; all
+// columns are computed as in Collapse(). Over all core rows this is Collapse()'s pyrUp.
+void MultibandTile::CollapseRows(const cv::Mat& band1, int y0, int y1, CollapseBuffers* buffers,
+                                 cv::Mat* bgra) const {
+  const int n = options_.tile_size_px;
+  const int lo0 = ApronPx(options_.num_bands);
+  const int lo1 = std::max(0, lo0 / 2 - 1);  // CollapseRegions()' lo[1]
+  const int u0 = lo0 + y0 - 2 * lo1, u1 = lo0 + y1 - 2 * lo1;  // rows of the whole pyrUp
+  const int i0 = std::max(0, u0 / 2 - 1), i1 = std::min(band1.rows, (u1 + 1) / 2 + 1);
+  cv::Mat up = View(&buffers->up, cv::Size(2 * band1.cols, 2 * (i1 - i0)));
+  PyrUp4(band1.rowRange(i0, i1), &up);
+  const float eps = static_cast<float>(options_.alpha_weight_eps);
+  for (int y = y0; y < y1; ++y) {
+    const float* s = acc_[0].ptr<float>(lo0 + y) + 4 * lo0;
+    const float* a = up.ptr<float>(u0 + (y - y0) - 2 * i0) + 4 * (lo0 - 2 * lo1);
+    FinalRow(s, a, n, eps, bgra->ptr<uchar>(y));
+  }
+#if defined(__SSE2__)
+  _mm_sfence();  // FinalRow's streaming stores
+#endif
 }
 
 }  // namespace orthofuse

@@ -59,6 +59,11 @@ ContributionPyramid BuildContributionPyramid(const cv::Mat& bgr, const cv::Mat& 
 // `num_bands` (1..8) bands: the patch plus the context margin, aligned to 2^(B-1).
 cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands);
 
+// cv::pyrUp(src, *dst, dst->size()) bit for bit, where *dst is already allocated at twice
+// the size of `src`; CV_32FC4 images of at least 2x2 take a faster SSE2 path (~2.5x on
+// cache-sized images), everything else goes to cv::pyrUp. Exposed for its test.
+void PyrUpExact(const cv::Mat& src, cv::Mat* dst);
+
 // Builds contribution pyramids into buffers it keeps and reuses, so that a stream of
 // keyframe patches does not allocate (and page-fault) fresh buffers each time. The returned
 // pyramid is valid until the next Build(); copy it (clone its bands) to keep it.
@@ -148,11 +153,22 @@ class MultibandTile {
   // Scratch buffers of Collapse(), kept by a caller that collapses many tiles so that each
   // call does not allocate (and page-fault) fresh multi-megabyte buffers.
   struct CollapseBuffers {
-    cv::Mat result[2], up;
+    cv::Mat result[2], up, band1;
     size_t MemoryBytes() const;
   };
   // As Collapse(), with *buffers as scratch (not shared between threads).
   cv::Mat Collapse(CollapseBuffers* buffers) const;
+  // Collapse() in two steps, for a caller that completes band 0 a few rows at a time and
+  // collapses those rows while they are still in the cache (TiledBlender's fused collapse).
+  // CollapseCoarse() normalises bands B-1..1 and returns band 1's normalised colour (a view
+  // into *band1_storage, which it grows as needed; B >= 2, else empty); CollapseRows() then
+  // writes core rows [y0, y1) (0 <= y0 < y1 <= tile_size_px) of the collapse into *bgra
+  // (CV_8UC4, tile_size_px square), reading only those rows of band 0 and `band1` (which
+  // must still match bands 1.. of the tile). All rows of CollapseRows() together are bit
+  // for bit Collapse().
+  cv::Mat CollapseCoarse(CollapseBuffers* buffers, cv::Mat* band1_storage) const;
+  void CollapseRows(const cv::Mat& band1, int y0, int y1, CollapseBuffers* buffers,
+                    cv::Mat* bgra) const;
 
   // Level-0 region of the accumulators, core plus apron (mosaic px).
   cv::Rect ExtendedRegion() const { return extended_px_; }

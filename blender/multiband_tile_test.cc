@@ -1,5 +1,9 @@
 #include "blender/multiband_tile.h"
 
+#include <cstring>
+#include <utility>
+#include <vector>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -168,6 +172,58 @@ TEST(MultibandTileTest, RemoveRestoresAndPyramidPathMatches) {
   EXPECT_FALSE(tile.AddContribution(a, wa, cv::Point(5000, 5000)));
   EXPECT_FALSE(tile.AddContribution(a, cv::Mat(a.size(), CV_8UC1), oa));
   EXPECT_EQ(tile.num_contributions(), 1);
+}
+
+// PyrUpExact is cv::pyrUp bit for bit: odd and tiny sizes, views with a row step, negative
+// values, a zero weight lane, and other types through the fallback.
+TEST(MultibandTileTest, PyrUpExactIsCvPyrUpBitForBit) {
+  cv::RNG rng(5);
+  for (int t = 0; t < 60; ++t) {
+    const int w = 1 + rng.uniform(0, 90), h = 1 + rng.uniform(0, 40);
+    cv::Mat big(h + 4, w + 6, t % 5 == 4 ? CV_32FC3 : CV_32FC4);
+    rng.fill(big, cv::RNG::UNIFORM, -300.0, 300.0);
+    if (t % 3 == 0 && big.channels() == 4) {
+      std::vector<cv::Mat> lanes;
+      cv::split(big, lanes);
+      lanes[3] = 0.0f;
+      cv::merge(lanes, big);
+    }
+    const cv::Mat src = big(cv::Rect(3, 1, w, h));
+    cv::Mat expected(2 * h, 2 * w, src.type());
+    cv::pyrUp(src, expected, expected.size());
+    cv::Mat storage(2 * h + 2, 2 * w + 3, src.type(), cv::Scalar::all(7));
+    cv::Mat actual = storage(cv::Rect(1, 1, 2 * w, 2 * h));
+    PyrUpExact(src, &actual);
+    for (int y = 0; y < 2 * h; ++y) {
+      ASSERT_EQ(0, std::memcmp(expected.ptr(y), actual.ptr(y), expected.cols * expected.elemSize()))
+          << w << "x" << h << " type " << src.type() << ", row " << y;
+    }
+  }
+}
+
+// CollapseCoarse + CollapseRows over uneven row ranges is Collapse() byte for byte.
+TEST(MultibandTileTest, CollapseByRowsEqualsCollapse) {
+  for (int bands : {2, 3, 5}) {
+    MultibandTile::Options options;
+    options.num_bands = bands;
+    MultibandTile tile(options, cv::Point(256, 512));
+    const cv::Mat a = Texture(cv::Size(300, 280), 3), b = Texture(cv::Size(260, 310), 4);
+    cv::Mat wa(a.size(), CV_32FC1), wb(b.size(), CV_32FC1);
+    cv::randu(wa, 0.1, 1.0);
+    cv::randu(wb, 0.0, 2.0);
+    ASSERT_TRUE(tile.AddContribution(a, wa, cv::Point(200, 450)));
+    ASSERT_TRUE(tile.AddContribution(b, wb, cv::Point(330, 600)));
+    const cv::Mat expected = tile.Collapse();
+    MultibandTile::CollapseBuffers buffers;
+    cv::Mat band1_storage;
+    const cv::Mat band1 = tile.CollapseCoarse(&buffers, &band1_storage);
+    cv::Mat actual(256, 256, CV_8UC4, cv::Scalar::all(1));
+    for (const auto& [y0, y1] : {std::pair{0, 5}, {5, 37}, {37, 38}, {38, 200}, {200, 256}}) {
+      tile.CollapseRows(band1, y0, y1, &buffers, &actual);
+    }
+    EXPECT_EQ(0, std::memcmp(expected.data, actual.data, expected.total() * expected.elemSize()))
+        << bands << " bands";
+  }
 }
 
 }  // namespace

@@ -237,6 +237,9 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
   patch.valid = cv::Mat(size, CV_8U);
   patch.centre_radius = cv::Mat(size, CV_32F);
   const double r_max = std::hypot(std::max(camera_.cx(), w - camera_.cx()), std::max(camera_.cy(), h - camera_.cy()));
+  // Per pixel a plain sqrt of the sum of squares: std::hypot's care for overflow (these are
+  // pixel distances) cost ~1 % of `orthofuse run`'s CPU.
+  const double cx = camera_.cx(), cy = camera_.cy(), inv_r_max = 1.0 / r_max;
   for (int r = 0; r < size.height; ++r) {
     const float* u = map_u.ptr<float>(r);
     const float* v = map_v.ptr<float>(r);
@@ -246,7 +249,8 @@ OrthoPatch Orthorectifier::Rectify(const cv::Mat& image, const Rigid3d& world_fr
     float* rad = patch.centre_radius.ptr<float>(r);
     for (int x = 0; x < size.width; ++x) {
       ok[x] = u[x] >= 0 && v[x] >= 0 && u[x] <= w - 1 && v[x] <= h - 1 && c[x] >= cos_max ? 255 : 0;
-      rad[x] = static_cast<float>(std::hypot(u[x] - camera_.cx(), v[x] - camera_.cy()) / r_max);
+      const double du = u[x] - cx, dv = v[x] - cy;
+      rad[x] = static_cast<float>(std::sqrt(du * du + dv * dv) * inv_r_max);
     }
   }
   patch.bgr.setTo(cv::Scalar::all(0), patch.valid == 0);

@@ -6,6 +6,9 @@
 #include <filesystem>
 
 #include <unistd.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include <Eigen/Dense>
 #include <glog/logging.h>
@@ -119,7 +122,8 @@ int TiledBlender::TileIndex(int px) const { return FloorDiv(px, options_.tile.ti
 void TiledBlender::UpdateTileBudget() {
   // The working buffers (they only grow) and the reserved bytes count against the tiles'
   // share of the budget.
-  const size_t other = builder_.MemoryBytes() + collapse_buffers_.MemoryBytes() + reserved_bytes_;
+  const size_t other = builder_.MemoryBytes() + collapse_buffers_.MemoryBytes() + reserved_bytes_ +
+                       CollapsedBytes(expected_collapsed_);
   const size_t tile_share = tile_budget_bytes_ > other ? tile_budget_bytes_ - other : 0;
   tiles_.SetBudget(tile_share);
   if (!options_.keep_keyframes) return;
@@ -146,26 +150,46 @@ void TiledBlender::SetReservedBytes(size_t bytes) {
 // need every touched tile resident at once; when the budget cannot hold them all (a tiny
 // budget), the whole pyramid is built and added tile by tile instead, as no tile then has
 // to come back from disk more than once.
-std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double sign) {
+//
+// The fused collapse (`collapse`, strips only): a tile's core rows are final once the strips
+// have passed them, and its coarser bands once they are all added, so each tile is collapsed
+// kCollapseRows rows at a time right behind the strips (MultibandTile::CollapseCoarse /
+// CollapseRows, bit-identical to Collapse()), while its band 0 is still in the cache, instead
+// of being read back from memory by a later CollapseTile(). Rows no strip reaches (a tile
+// the patch only grazes) are collapsed at the end.
+namespace {
+constexpr int kCollapseRows = 16;  // core rows per CollapseRows(): one strip, still in L1/L2
+}  // namespace
+
+std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double sign,
+                                         bool collapse) {
   const int bands = options_.tile.num_bands;
   // Tile c's extended area is [c·S - a, (c+1)·S + a); it touches [x0, x1) iff
   // floor((x0 - a) / S) <= c <= floor((x1 + a - 1) / S).
   const cv::Rect r = ContributionRegion(keyframe.bgr.size(), keyframe.offset, bands);
   const int c0 = TileIndex(r.x - apron_px_), c1 = TileIndex(r.x + r.width + apron_px_ - 1);
   const int r0 = TileIndex(r.y - apron_px_), r1 = TileIndex(r.y + r.height + apron_px_ - 1);
+  const int cols = c1 - c0 + 1;
+  const size_t count = static_cast<size_t>(cols) * (r1 - r0 + 1);
+  expected_collapsed_ = collapse && bands >= 2 ? count : 0;
   UpdateTileBudget();
-  const size_t touched_bytes = static_cast<size_t>(c1 - c0 + 1) * (r1 - r0 + 1) * tile_bytes_;
-  const bool fused = bands >= 2 && touched_bytes <= tiles_.options().budget_bytes;
+  const bool fused = bands >= 2 && count * tile_bytes_ <= tiles_.options().budget_bytes;
+  collapse = collapse && fused;
+  if (!collapse) expected_collapsed_ = 0;
   const ContributionPyramid& pyramid =
       fused ? builder_.BuildCoarse(keyframe.bgr, keyframe.weight, keyframe.offset, bands)
             : builder_.Build(keyframe.bgr, keyframe.weight, keyframe.offset, bands);
   std::vector<TileKey> touched;
-  if (pyramid.num_bands() == 0) return touched;
+  if (pyramid.num_bands() == 0) {
+    expected_collapsed_ = 0;
+    return touched;
+  }
   UpdateTileBudget();  // the builder's buffers may have grown
   const int s = options_.tile.tile_size_px;
   for (int row = r0; row <= r1; ++row) {
     for (int col = c0; col <= c1; ++col) {
       const TileKey key{col, row};
+      collapsed_.erase(key);  // stale from now on
       MultibandTile* tile = tiles_.Get(key);  // restores a spilled tile, may spill others
       if (!tile) {
         if (sign < 0) {
@@ -179,6 +203,25 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
       touched.push_back(key);
     }
   }
+  // Fused collapse: core rows of each touched tile collapsed so far (row-major index).
+  std::vector<int> done(collapse ? count : 0, 0);
+  std::vector<cv::Mat> band1(collapse ? cols : 0);
+  if (band1_slots_.size() < band1.size()) band1_slots_.resize(band1.size());
+  // Collapses tile (col, row)'s core rows below mosaic row `upto_px` not yet collapsed, if
+  // there are kCollapseRows of them or they end the core. One tile per column is in progress
+  // at a time (strips go down), so band 1 is kept per column.
+  auto collapse_rows = [&](const MultibandTile* tile, int col, int row, int upto_px) {
+    int& first = done[static_cast<size_t>(row - r0) * cols + (col - c0)];
+    const int last = std::clamp(upto_px - row * s, 0, s);
+    if (last <= first || (last < s && last - first < kCollapseRows)) return;
+    cv::Mat& bgra = collapsed_[TileKey{col, row}];
+    if (first == 0) {
+      bgra.create(s, s, CV_8UC4);
+      band1[col - c0] = tile->CollapseCoarse(&collapse_buffers_, &band1_slots_[col - c0]);
+    }
+    tile->CollapseRows(band1[col - c0], first, last, &collapse_buffers_, &bgra);
+    first = last;
+  };
   if (fused) {
     builder_.ForEachBand0Strip([&](const cv::Mat& rows, int y) {
       const cv::Point tl(r.x, r.y + y);
@@ -188,19 +231,38 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
         for (int col = c0; col <= c1; ++col) {
           // Resident (just used) unless the budget spilled it since: then restored.
           MultibandTile* tile = tiles_.Get(TileKey{col, row});
-          if (tile) tile->AddToBand(0, rows, tl, sign);
+          if (!tile) continue;
+          tile->AddToBand(0, rows, tl, sign);
+          if (collapse) collapse_rows(tile, col, row, tl.y + rows.rows);
         }
       }
     });
   }
+  if (collapse) {  // what no strip reached
+    for (const TileKey& key : touched) {
+      const MultibandTile* tile = tiles_.Get(key);
+      if (tile) collapse_rows(tile, key.col, key.row, (key.row + 1) * s);
+    }
+  }
   if (sign < 0) {  // tiles left without any contribution are dropped
     for (const TileKey& key : touched) {
       const MultibandTile* tile = tiles_.Get(key);
-      if (tile && tile->num_contributions() <= 0) tiles_.Erase(key);
+      if (tile && tile->num_contributions() <= 0) {
+        tiles_.Erase(key);
+        collapsed_.erase(key);
+      }
     }
   }
+  expected_collapsed_ = 0;
   dirty_.insert(dirty_.end(), touched.begin(), touched.end());
   return touched;
+}
+
+size_t TiledBlender::CollapsedBytes(size_t expected) const {
+  const size_t s = static_cast<size_t>(options_.tile.tile_size_px);
+  size_t bytes = std::max(collapsed_.size(), expected) * s * s * 4;
+  for (const cv::Mat& m : band1_slots_) bytes += m.total() * m.elemSize();
+  return bytes;
 }
 
 std::vector<TileKey> TiledBlender::Add(int64_t id, const cv::Mat& bgr, const cv::Mat& weight,
@@ -219,7 +281,7 @@ std::vector<TileKey> TiledBlender::Add(int64_t id, const cv::Mat& bgr, const cv:
   if (options_.keep_keyframes && options_.quantize_keyframe_weights) {
     keyframe->weight = QuantizeWeight(weight, &keyframe->weight_scale);  // blended as cached
   }
-  std::vector<TileKey> touched = Apply(*keyframe, +1.0);
+  std::vector<TileKey> touched = Apply(*keyframe, +1.0, /*collapse=*/true);
   if (options_.keep_keyframes) {
     UpdateTileBudget();  // the tiles may have grown into the cache's borrowed room
     keyframes_.Put(id, std::move(keyframe));
@@ -230,7 +292,7 @@ std::vector<TileKey> TiledBlender::Add(int64_t id, const cv::Mat& bgr, const cv:
   return touched;
 }
 
-std::vector<TileKey> TiledBlender::Remove(int64_t id) {
+std::vector<TileKey> TiledBlender::Remove(int64_t id, bool collapse) {
   if (!options_.keep_keyframes && blended_ids_.count(id)) {
     LOG(WARNING) << "TiledBlender: keyframe " << id
                  << " cannot be removed: keep_keyframes is off (no cached patch)";
@@ -238,7 +300,7 @@ std::vector<TileKey> TiledBlender::Remove(int64_t id) {
   }
   const CachedKeyframe* keyframe = keyframes_.Get(id);  // restored if spilled
   if (!keyframe) return {};
-  std::vector<TileKey> touched = Apply(*keyframe, -1.0);
+  std::vector<TileKey> touched = Apply(*keyframe, -1.0, collapse);
   keyframes_.Erase(id);
   return touched;
 }
@@ -250,20 +312,25 @@ void TiledBlender::ThrowIfSpillFailed() {
 
 std::vector<TileKey> TiledBlender::AddKeyframe(int64_t id, const cv::Mat& bgr,
                                                const cv::Mat& weight, cv::Point offset_px) {
+  collapsed_.clear();  // what the caller did not take of the last call's collapses
   std::vector<TileKey> touched = Add(id, bgr, weight, offset_px);
   ThrowIfSpillFailed();
   return touched;
 }
 
 std::vector<TileKey> TiledBlender::RemoveKeyframe(int64_t id) {
-  std::vector<TileKey> touched = Remove(id);
+  collapsed_.clear();
+  std::vector<TileKey> touched = Remove(id, /*collapse=*/true);
   ThrowIfSpillFailed();
   return touched;
 }
 
 std::vector<TileKey> TiledBlender::UpdateKeyframe(int64_t id, const cv::Mat& bgr,
                                                   const cv::Mat& weight, cv::Point offset_px) {
-  std::vector<TileKey> dirty = Remove(id);
+  collapsed_.clear();
+  // The removal's collapses would mostly be overwritten by the addition's: only the tiles
+  // the new footprint leaves are collapsed later, by CollapseTile().
+  std::vector<TileKey> dirty = Remove(id, /*collapse=*/false);
   const std::vector<TileKey> added = Add(id, bgr, weight, offset_px);
   dirty.insert(dirty.end(), added.begin(), added.end());
   SortUnique(&dirty);
@@ -276,6 +343,12 @@ const MultibandTile* TiledBlender::FindTile(int col, int row) const {
 }
 
 cv::Mat TiledBlender::CollapseTile(int col, int row) const {
+  const auto fused = collapsed_.find(TileKey{col, row});
+  if (fused != collapsed_.end()) {  // collapsed by the last Apply(): handed out once
+    cv::Mat bgra = std::move(fused->second);
+    collapsed_.erase(fused);
+    return bgra;
+  }
   const MultibandTile* tile = tiles_.Get(TileKey{col, row});
   if (!tile) {
     const int s = options_.tile.tile_size_px;
@@ -336,10 +409,45 @@ cv::Mat KeyframeWeight(cv::Size size, const Eigen::Matrix3d& cam_K,
   const Eigen::Matrix3d m = world_R_cam * cam_K.inverse();
   const Eigen::Vector3d dx = m.col(0), dy = m.col(1), r0 = m.col(2);
   cv::Mat weight(size, CV_32FC1);
+  // The exponents 0, 1, 2 (the defaults) go two pixels at a time through SSE2 doubles, with
+  // the very same IEEE operations in the same order as the scalar loop (no FMA, true
+  // division and sqrt): identical weights, ~2x faster (3 divisions and a sqrt per pixel).
+  auto small = [](double p) { return p == 0.0 || p == 1.0 || p == 2.0; };
+  const bool simd = small(options.incidence_power) && small(options.gsd_power);
   for (int y = 0; y < size.height; ++y) {
     float* out = weight.ptr<float>(y);
     const Eigen::Vector3d row_start = r0 + dy * y;
-    for (int x = 0; x < size.width; ++x) {
+    int x = 0;
+#if defined(__SSE2__)
+    if (simd) {
+      const __m128d sx = _mm_set1_pd(row_start.x()), sy = _mm_set1_pd(row_start.y());
+      const __m128d sz = _mm_set1_pd(row_start.z());
+      const __m128d ddx = _mm_set1_pd(dx.x()), ddy = _mm_set1_pd(dx.y()), ddz = _mm_set1_pd(dx.z());
+      const __m128d min_cos = _mm_set1_pd(1e-6), fv_y = _mm_set1_pd(fv[y]);
+      const __m128d f2 = _mm_set1_pd(f), h2 = _mm_set1_pd(height_m);
+      const __m128d ref = _mm_set1_pd(options.gsd_ref_m), max_gain = _mm_set1_pd(options.max_gsd_gain);
+      auto pow012 = [](__m128d v, double p) {
+        return p == 0.0 ? _mm_set1_pd(1.0) : p == 1.0 ? v : _mm_mul_pd(v, v);
+      };
+      for (; x + 2 <= size.width; x += 2) {
+        const __m128d xd = _mm_set_pd(x + 1, x);
+        const __m128d rx = _mm_add_pd(sx, _mm_mul_pd(ddx, xd));
+        const __m128d ry = _mm_add_pd(sy, _mm_mul_pd(ddy, xd));
+        const __m128d rz = _mm_add_pd(sz, _mm_mul_pd(ddz, xd));
+        const __m128d sq = _mm_add_pd(_mm_add_pd(_mm_mul_pd(rx, rx), _mm_mul_pd(ry, ry)), _mm_mul_pd(rz, rz));
+        const __m128d c = _mm_div_pd(_mm_xor_pd(rz, _mm_set1_pd(-0.0)), _mm_sqrt_pd(sq));  // -z / |r|
+        const __m128d ok = _mm_cmpnle_pd(c, min_cos);  // !(cos <= 1e-6), as the scalar test
+        const __m128d gsd = _mm_div_pd(h2, _mm_mul_pd(_mm_mul_pd(f2, c), c));
+        const __m128d gain = _mm_min_pd(max_gain, _mm_div_pd(ref, gsd));  // std::min(ratio, max)
+        const __m128d wd = _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(_mm_loadu_pd(&fu[x]), fv_y),
+                                                 pow012(c, options.incidence_power)),
+                                      pow012(gain, options.gsd_power));
+        const __m128 w = _mm_cvtpd_ps(_mm_and_pd(ok, wd));
+        _mm_storel_pi(reinterpret_cast<__m64*>(out + x), w);
+      }
+    }
+#endif
+    for (; x < size.width; ++x) {
       const Eigen::Vector3d ray = row_start + dx * x;
       const double cos_inc = -ray.z() / ray.norm();  // ground normal = +z (up)
       if (cos_inc <= 1e-6) {

@@ -90,7 +90,9 @@ class TiledBlender {
 
   // Blended core of tile (col, row): CV_8UC4 BGRA, tile_size_px square; fully transparent
   // black if the tile has no contribution. Restores the tile if it was spilled (the stores'
-  // LRU state is mutable), so it is const but not thread-safe.
+  // LRU state is mutable), so it is const but not thread-safe. The first call for a tile that
+  // the last Add/Remove/UpdateKeyframe touched returns the collapse made during that call
+  // (the same bytes, computed while the tile was in the cache); later calls collapse anew.
   cv::Mat CollapseTile(int col, int row) const;
 
   // Bytes held outside the blender that count against its budget (MosaicSession: the
@@ -126,11 +128,16 @@ class TiledBlender {
   // Sets the tiles' budget: their share minus the working buffers and the reserved bytes.
   void UpdateTileBudget();
   // Accumulates sign × the keyframe's pyramid into all touched tiles; returns them sorted.
-  std::vector<TileKey> Apply(const CachedKeyframe& keyframe, double sign);
+  // `collapse`: also collapse every touched tile on the way (the fused collapse, see the
+  // .cc), kept in collapsed_ for CollapseTile().
+  std::vector<TileKey> Apply(const CachedKeyframe& keyframe, double sign, bool collapse);
   // AddKeyframe / RemoveKeyframe without the final ThrowIfSpillFailed().
   std::vector<TileKey> Add(int64_t id, const cv::Mat& bgr, const cv::Mat& weight,
                            cv::Point offset_px);
-  std::vector<TileKey> Remove(int64_t id);
+  std::vector<TileKey> Remove(int64_t id, bool collapse);
+  // Bytes of the fused collapses kept (or about to be made: `expected` tiles) and their
+  // scratch buffers, counted against the tiles' budget.
+  size_t CollapsedBytes(size_t expected = 0) const;
 
   // Throws the first failed spill of either store (after the update is complete).
   void ThrowIfSpillFailed();
@@ -149,6 +156,11 @@ class TiledBlender {
   std::unordered_set<int64_t> blended_ids_;  // without keep_keyframes: ids blended so far
   PyramidBuilder builder_;
   mutable MultibandTile::CollapseBuffers collapse_buffers_;  // scratch of CollapseTile()
+  // The fused collapse: tiles collapsed during the last public Add/Remove/Update, each handed
+  // out (moved out) by the first CollapseTile() of it; the rest are dropped by the next call.
+  mutable std::unordered_map<TileKey, cv::Mat, TileKeyHash> collapsed_;
+  size_t expected_collapsed_ = 0;      // tiles the running Apply() is to collapse
+  std::vector<cv::Mat> band1_slots_;  // per tile column: MultibandTile::CollapseCoarse()'s band 1
 };
 
 // Adaptive per-pixel blending weight of a keyframe (Map2DFusion / RT-Map), in the

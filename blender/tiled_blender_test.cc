@@ -1,11 +1,13 @@
 #include "blender/tiled_blender.h"
 
 #include <chrono>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <utility>
 
 #include <Eigen/Geometry>
 
@@ -281,6 +283,83 @@ TEST(KeyframeWeightTest, FollowsCentreIncidenceAndResolution) {
   EXPECT_EQ(KeyframeWeight(size, k, NadirWorldRCam() * up, 25.0, options).at<float>(0, 320),
             0.0f);
   EXPECT_TRUE(KeyframeWeight(size, k, NadirWorldRCam(), -1.0, options).empty());
+}
+
+// CollapseTile() hands out the collapse made during AddKeyframe/RemoveKeyframe/UpdateKeyframe
+// (the fused collapse); it is MultibandTile::Collapse() of the tile byte for byte, also after
+// a removal, after an update (whose removal part is collapsed the usual way) and on a second
+// call.
+TEST(TiledBlenderTest, FusedCollapseIsTheTilesCollapse) {
+  std::vector<Patch> patches = ThreePatches();
+  cv::Mat float_bgr;
+  patches[1].bgr.convertTo(float_bgr, CV_32FC3, 1.0, 0.5);
+  patches[1].bgr = float_bgr;
+  for (int bands : {2, 3, 5}) {
+    TiledBlender::Options options;
+    options.tile.num_bands = bands;
+    TiledBlender blender(options);
+    int compared = 0;
+    auto check = [&](const std::vector<TileKey>& keys, const std::string& step) {
+      for (const TileKey& key : keys) {
+        const MultibandTile* tile = blender.FindTile(key.col, key.row);
+        const cv::Mat expected = tile ? tile->Collapse() : cv::Mat(256, 256, CV_8UC4, cv::Scalar::all(0));
+        for (int call = 0; call < 2; ++call) {
+          const cv::Mat actual = blender.CollapseTile(key.col, key.row);
+          ASSERT_EQ(0, std::memcmp(expected.data, actual.data, expected.total() * expected.elemSize()))
+              << bands << " bands, " << step << ", tile " << key.col << "," << key.row << ", call " << call;
+        }
+        ++compared;
+      }
+    };
+    for (size_t i = 0; i < patches.size(); ++i) {
+      check(blender.AddKeyframe(static_cast<int64_t>(i), patches[i].bgr, patches[i].weight,
+                                patches[i].offset), "add " + std::to_string(i));
+    }
+    check(blender.UpdateKeyframe(0, patches[0].bgr, patches[0].weight, patches[0].offset + cv::Point(300, 41)),
+          "update");
+    check(blender.RemoveKeyframe(2), "remove");
+    EXPECT_GT(compared, 30) << bands << " bands";
+  }
+}
+
+// The SSE2 path of KeyframeWeight gives the scalar formula's weights exactly (odd widths for
+// the scalar tail, tilted views with rays above the horizon, exponents 0, 1, 2 and 1.5).
+TEST(KeyframeWeightTest, VectorPathEqualsTheScalarFormula) {
+  const cv::Size size(333, 121);
+  const Eigen::Matrix3d k = Intrinsics(size, 180.0);
+  for (double tilt_deg : {0.0, 35.0, 80.0}) {
+    const Eigen::Matrix3d r = NadirWorldRCam() *
+        Eigen::AngleAxisd(tilt_deg * M_PI / 180.0, Eigen::Vector3d(0.6, 0.8, 0.0)).toRotationMatrix();
+    for (const auto& [k_pow, g_pow] : {std::pair{2.0, 1.0}, {0.0, 2.0}, {1.0, 0.0}, {1.5, 1.0}}) {
+      KeyframeWeightOptions o;
+      o.incidence_power = k_pow;
+      o.gsd_power = g_pow;
+      o.gsd_ref_m = 0.07;
+      const double height = 30.0;
+      const cv::Mat w = KeyframeWeight(size, k, r, height, o);
+      ASSERT_EQ(w.size(), size);
+      const Eigen::Matrix3d m = r * k.inverse();
+      const double f = 180.0;
+      auto pow = [](double x, double p) { return p == 0 ? 1.0 : p == 1 ? x : p == 2 ? x * x : std::pow(x, p); };
+      int mismatches = 0;
+      for (int y = 0; y < size.height; ++y) {
+        const double v = (y + 0.5) / size.height * 2.0 - 1.0;
+        for (int x = 0; x < size.width; ++x) {
+          const double u = (x + 0.5) / size.width * 2.0 - 1.0;
+          const Eigen::Vector3d ray = (m.col(2) + m.col(1) * y) + m.col(0) * x;
+          const double c = -ray.z() / ray.norm();
+          float expected = 0.0f;
+          if (c > 1e-6) {
+            const double gain = std::min(o.gsd_ref_m / (height / (f * c * c)), o.max_gsd_gain);
+            expected = static_cast<float>(std::max(0.0, 1.0 - u * u) * std::max(0.0, 1.0 - v * v) *
+                                          pow(c, k_pow) * pow(gain, g_pow));
+          }
+          if (std::memcmp(&expected, &w.at<float>(y, x), sizeof(float)) != 0) ++mismatches;
+        }
+      }
+      EXPECT_EQ(mismatches, 0) << "tilt " << tilt_deg << ", powers " << k_pow << ", " << g_pow;
+    }
+  }
 }
 
 // Timing of AddKeyframe for a 1920x1080 patch (run with --gtest_also_run_disabled_tests).
