@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <limits>
 #include <stdexcept>
 
@@ -139,11 +140,11 @@ void MosaicSession::CollapseIntoPending(const std::vector<TileKey>& keys) {
   ReservePendingBytes();
 }
 
-// The pending tiles (~100 MB between two writes on a survey) and the rectified patch being
-// blended (the largest so far, ~40 MB at 1080p: it is held while the tiles are at their
+// The pending tiles (~100 MB between two writes on a survey) and the rectified patches in
+// flight (the largest so far, ~40 MB at 1080p: they are held while the tiles are at their
 // budget) count against the memory budget: the blender's tiles get the budget minus them.
 void MosaicSession::ReservePendingBytes() {
-  size_t bytes = max_patch_bytes_;
+  size_t bytes = kPatchesInFlight * max_patch_bytes_;
   for (const auto& [key, bgra] : pending_) bytes += bgra.total() * bgra.elemSize();
   blender_->SetReservedBytes(bytes);
 }
@@ -225,17 +226,45 @@ double MosaicSession::MaxShiftPx(const std::vector<Eigen::Vector2d>& a, const st
   return worst;
 }
 
-KeyframeReport MosaicSession::Reblend(int64_t id, const Rigid3d& pose) {
+std::vector<KeyframeReport> MosaicSession::ReblendAll(const std::vector<std::pair<int64_t, Rigid3d>>& jobs) {
+  struct Timed {
+    OrthoPatch patch;
+    double ms = 0;
+  };
+  // Starts rectifying job i on a second thread. The source image is fetched here (restored
+  // from the spill if needed: the store is this thread's); the copy of its header keeps the
+  // pixels alive if the store later spills it.
+  auto start = [this, &jobs](size_t i) {
+    const SourceImage* source = sources_->Get(jobs[i].first);
+    if (!source) throw std::logic_error("MosaicSession: kept keyframe without its source image");
+    return std::async(std::launch::async, [this, image = source->image, pose = jobs[i].second] {
+      const auto t0 = Clock::now();
+      Timed t;
+      t.patch = Rectify(image, pose);
+      t.ms = Ms(t0, Clock::now());
+      return t;
+    });
+  };
+  std::vector<KeyframeReport> reports;
+  reports.reserve(jobs.size());
+  std::future<Timed> next;
+  if (!jobs.empty()) next = start(0);
+  for (size_t i = 0; i < jobs.size(); ++i) {
+    Timed current = next.get();
+    if (i + 1 < jobs.size()) next = start(i + 1);
+    reports.push_back(FinishReblend(jobs[i].first, jobs[i].second, std::move(current.patch), current.ms));
+    reports.back().patch = OrthoPatch();  // blended: its memory goes now, not with the batch
+  }
+  return reports;
+}
+
+KeyframeReport MosaicSession::FinishReblend(int64_t id, const Rigid3d& pose, OrthoPatch patch, double rectify_ms) {
   KeyframeReport report;
   KeptKeyframe& kept = kept_.at(id);
   kept.latest_pose = pose;
-  const SourceImage* source = sources_->Get(id);  // restored if spilled
-  if (!source) throw std::logic_error("MosaicSession: kept keyframe without its source image");
-  const cv::Mat image = source->image;  // shares the pixels: survives a later spill
-  const auto t0 = Clock::now();
-  report.patch = Rectify(image, pose);
+  report.patch = std::move(patch);
+  report.rectify_ms = rectify_ms;
   const auto t1 = Clock::now();
-  report.rectify_ms = Ms(t0, t1);
   if (!report.patch.rejected.empty()) {
     // The new pose gives no patch: the keyframe leaves the mosaic.
     report.reason = report.patch.rejected;
@@ -259,48 +288,53 @@ KeyframeReport MosaicSession::Reblend(int64_t id, const Rigid3d& pose) {
   return report;
 }
 
-KeyframeReport MosaicSession::UpdateOne(int64_t id, const Rigid3d& pose) {
-  KeyframeReport report;
+bool MosaicSession::NeedsReblend(int64_t id, const Rigid3d& pose, KeyframeReport* report) {
   if (!options_.enable_reblend) {
-    report.status = KeyframeReport::Status::kUnchanged;
-    report.reason = "re-blend is disabled (MosaicSession::Options::enable_reblend)";
-    return report;
+    report->status = KeyframeReport::Status::kUnchanged;
+    report->reason = "re-blend is disabled (MosaicSession::Options::enable_reblend)";
+    return false;
   }
   const auto it = kept_.find(id);
   if (it == kept_.end()) {
-    report.status = KeyframeReport::Status::kUnknownId;
-    report.reason = "keyframe " + std::to_string(id) + " is not in the mosaic";
-    return report;
+    report->status = KeyframeReport::Status::kUnknownId;
+    report->reason = "keyframe " + std::to_string(id) + " is not in the mosaic";
+    return false;
   }
   it->second.latest_pose = pose;
   const double shift = MaxShiftPx(ortho_->FootprintSamples(it->second.blended_pose, kFootprintSamples),
                                   ortho_->FootprintSamples(pose, kFootprintSamples));
+  report->footprint_shift_px = shift;
   if (shift < options_.reblend_threshold_px) {
-    report.status = KeyframeReport::Status::kUnchanged;
-    report.footprint_shift_px = shift;
+    report->status = KeyframeReport::Status::kUnchanged;
     ++summary_.updates_skipped;
     VLOG(1) << "MosaicSession: keyframe " << id << " moved " << shift << " px: below the threshold";
-    return report;
+    return false;
   }
-  report = Reblend(id, pose);
-  report.footprint_shift_px = shift;
-  VLOG(1) << "MosaicSession: keyframe " << id << " re-blended (moved " << shift << " px), "
-          << report.tiles.size() << " tiles";
-  return report;
+  return true;
 }
 
 KeyframeReport MosaicSession::UpdateKeyframe(int64_t id, const Rigid3d& world_from_cam) {
-  KeyframeReport report = UpdateOne(id, world_from_cam);
-  if (!report.tiles.empty()) Flush();
-  return report;
+  return UpdateKeyframes({{id, world_from_cam}}).front();
 }
 
 std::vector<KeyframeReport> MosaicSession::UpdateKeyframes(const std::vector<std::pair<int64_t, Rigid3d>>& poses) {
-  std::vector<KeyframeReport> reports;
+  std::vector<KeyframeReport> reports(poses.size());
+  std::vector<std::pair<int64_t, Rigid3d>> jobs;
+  std::vector<size_t> job_report;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    if (!NeedsReblend(poses[i].first, poses[i].second, &reports[i])) continue;
+    jobs.push_back(poses[i]);
+    job_report.push_back(i);
+  }
+  std::vector<KeyframeReport> done = ReblendAll(jobs);
   bool dirty = false;
-  for (const auto& [id, pose] : poses) {
-    reports.push_back(UpdateOne(id, pose));
-    dirty = dirty || !reports.back().tiles.empty();
+  for (size_t j = 0; j < done.size(); ++j) {
+    KeyframeReport& r = reports[job_report[j]];
+    done[j].footprint_shift_px = r.footprint_shift_px;
+    r = std::move(done[j]);
+    VLOG(1) << "MosaicSession: keyframe " << jobs[j].first << " re-blended (moved " << r.footprint_shift_px
+            << " px), " << r.tiles.size() << " tiles, " << r.rectify_ms << " + " << r.blend_ms << " ms";
+    dirty = dirty || !r.tiles.empty();
   }
   if (dirty) Flush();
   return reports;
@@ -330,15 +364,15 @@ int MosaicSession::SetGroundModel(const HeightGrid& ground, const std::vector<st
   std::vector<int64_t> ids;
   for (const auto& entry : kept_) ids.push_back(entry.first);
   std::sort(ids.begin(), ids.end());  // deterministic order
-  int reblended = 0;
+  std::vector<std::pair<int64_t, Rigid3d>> jobs;
   for (const int64_t id : ids) {
     const KeptKeyframe& kept = kept_.at(id);
     const double shift = MaxShiftPx(kept.blended_footprint, ortho_->FootprintSamples(kept.latest_pose, kFootprintSamples));
     if (shift < options_.reblend_threshold_px) continue;
     VLOG(2) << "MosaicSession: keyframe " << id << " moved " << shift << " px under the new ground model";
-    Reblend(id, kept.latest_pose);
-    ++reblended;
+    jobs.push_back({id, kept.latest_pose});
   }
+  const int reblended = static_cast<int>(ReblendAll(jobs).size());
   LOG(INFO) << "MosaicSession: new ground model (" << ground_.BriefReport() << "): " << reblended << " of "
             << ids.size() << " keyframes re-blended";
   Flush();

@@ -11,7 +11,8 @@
 // grid) at the session GSD with the adaptive KeyframeWeight; its exposure is matched to the
 // mosaic under it (gain compensation); the TiledBlender adds it to every tile it touches;
 // those tiles are collapsed at once (kept as pending) and written in batches (every
-// Options::flush_every_keyframes keyframes, and on Flush()).
+// Options::flush_every_keyframes keyframes, and on Flush()). A batch of re-blends (UpdateKeyframes, SetGroundModel) rectifies each keyframe on a
+// second thread while the one before it is blended.
 //
 //   MosaicSession::Options options;
 //   options.level = grid.LevelForGsd(0.1);
@@ -36,7 +37,8 @@
 //
 // Thread-safety: none; one back-end thread owns the session (and every GDAL dataset through
 // its TileWriter). Listeners are called on that thread, synchronously, after the tile file
-// is in place; they must not call back into the session.
+// is in place; they must not call back into the session. (The second thread of a re-blend
+// batch only runs the const Orthorectifier::Rectify, joined before the call returns.)
 
 #include <cmath>
 #include <cstdint>
@@ -91,7 +93,9 @@ struct KeyframeReport {
   cv::Vec3d gain{1, 1, 1};       // exposure gain applied (B, G, R)
   double rectify_ms = 0;         // time to weight + rectify the keyframe
   double blend_ms = 0;           // time for gain + blend + collapse of the dirty tiles
-  OrthoPatch patch;              // the rectified patch as blended (shared Mats, read-only)
+  // AddKeyframe: the rectified patch as blended (shared Mats, read-only). Empty for
+  // re-blends: a batch would hold every patch at once (hundreds of MB in a final pass).
+  OrthoPatch patch;
 };
 
 // Counters of a session so far.
@@ -221,19 +225,26 @@ class MosaicSession {
   };
   // Footprint samples per image axis for the re-blend threshold.
   static constexpr int kFootprintSamples = 9;
-  // Weight + rectification of `image` at `pose` on the current ground model.
+  // Rectified patches alive at once in a re-blend batch (the one blended, the next one),
+  // counted against the memory budget.
+  static constexpr int kPatchesInFlight = 2;
+  // Weight + rectification of `image` at `pose` on the current ground model; const and
+  // reentrant (a re-blend batch runs it on a second thread).
   OrthoPatch Rectify(const cv::Mat& image, const Rigid3d& pose) const;
-  // Blends a rectified (gain-applied) patch as `id`; collapses the dirty tiles into pending_.
-  std::vector<TileKey> Blend(int64_t id, const OrthoPatch& patch, bool update);
   // Collapses `keys` into pending_ (what a viewer gets at once).
   void CollapseIntoPending(const std::vector<TileKey>& keys);
-  // Tells the blender the bytes of pending_ plus max_patch_bytes_, which count against the
-  // memory budget.
+  // Tells the blender the bytes of pending_ plus kPatchesInFlight × max_patch_bytes_, which
+  // count against the memory budget.
   void ReservePendingBytes();
-  // Re-rectifies and re-blends kept keyframe `id` at `pose` (its tiles go to pending_).
-  KeyframeReport Reblend(int64_t id, const Rigid3d& pose);
-  // UpdateKeyframe without writing.
-  KeyframeReport UpdateOne(int64_t id, const Rigid3d& pose);
+  // Re-blends kept keyframes at new poses, in the order given: each one's rectification runs
+  // on a second thread while the one before it is blended. Reports in the same order.
+  std::vector<KeyframeReport> ReblendAll(const std::vector<std::pair<int64_t, Rigid3d>>& jobs);
+  // Blends kept keyframe `id` at `pose` from its new `patch` (rectified in `rectify_ms`) in
+  // place of its old contribution; removes it from the mosaic if the patch is rejected.
+  KeyframeReport FinishReblend(int64_t id, const Rigid3d& pose, OrthoPatch patch, double rectify_ms);
+  // UpdateKeyframe's threshold test: true when `id` must be re-blended at `pose`; otherwise
+  // fills *report (unchanged, unknown id, re-blend disabled).
+  bool NeedsReblend(int64_t id, const Rigid3d& pose, KeyframeReport* report);
   // Mosaic (BGRA) under a patch's rectangle, pending tiles first.
   cv::Mat MosaicUnder(const cv::Rect& rect_px) const;
   // Largest move between two footprint sample sets, mosaic px (infinite if coverage differs).

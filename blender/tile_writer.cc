@@ -6,7 +6,11 @@
 #include <glog/logging.h>
 #include <ogr_spatialref.h>
 
+#include <atomic>
 #include <cstdio>
+#include <exception>
+#include <mutex>
+#include <thread>
 #include <filesystem>
 #include <regex>
 #include <stdexcept>
@@ -100,19 +104,47 @@ void TileWriter::EnsureLevelDir(int level) {
   level_dirs_.insert(level);
 }
 
-void TileWriter::WriteTile(const TileId& tile, const cv::Mat& bgra) {
-  const std::string path = TilePath(tile);
-  if (bgra.type() != CV_8UC4 || bgra.cols != grid_.tile_px() || bgra.rows != grid_.tile_px()) {
-    throw InputError(path, "a tile must be an 8-bit BGRA image of " +
-                               std::to_string(grid_.tile_px()) + " px square");
+void TileWriter::WriteTile(const TileId& tile, const cv::Mat& bgra) { WriteTiles({{tile, bgra}}, 1); }
+
+void TileWriter::WriteTiles(const std::vector<std::pair<TileId, cv::Mat>>& tiles, int threads) {
+  for (const auto& [tile, bgra] : tiles) {
+    if (bgra.type() != CV_8UC4 || bgra.cols != grid_.tile_px() || bgra.rows != grid_.tile_px()) {
+      throw InputError(TilePath(tile), "a tile must be an 8-bit BGRA image of " +
+                                           std::to_string(grid_.tile_px()) + " px square");
+    }
+    EnsureLevelDir(tile.level);
   }
-  EnsureLevelDir(tile.level);
   GeoTiffWriteOptions write_options;
   write_options.deflate = options_.deflate;
   write_options.tiled = true;
-  WriteGeoTiff(path, bgra, grid_.TileRaster(tile, epsg_), write_options);
-  VLOG(2) << "wrote tile " << tile.ToString();
-  if (tiles_.insert(tile).second) vrt_dirty_ = true;
+  // Tile i is written by the thread that takes it from `next`; ok[i] says it was.
+  std::atomic<size_t> next{0};
+  std::vector<char> ok(tiles.size(), 0);
+  std::exception_ptr first_error;
+  std::mutex error_mutex;
+  auto work = [&] {
+    for (size_t i = next++; i < tiles.size(); i = next++) {
+      try {
+        WriteGeoTiff(TilePath(tiles[i].first), tiles[i].second, grid_.TileRaster(tiles[i].first, epsg_),
+                     write_options);
+        ok[i] = 1;
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!first_error) first_error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> helpers;
+  const size_t extra = std::min<size_t>(std::max(threads, 1) - 1, tiles.size() > 1 ? tiles.size() - 1 : 0);
+  for (size_t t = 0; t < extra; ++t) helpers.emplace_back(work);
+  work();
+  for (std::thread& t : helpers) t.join();
+  for (size_t i = 0; i < tiles.size(); ++i) {
+    if (!ok[i]) continue;
+    VLOG(2) << "wrote tile " << tiles[i].first.ToString();
+    if (tiles_.insert(tiles[i].first).second) vrt_dirty_ = true;
+  }
+  if (first_error) std::rethrow_exception(first_error);
 }
 
 int TileWriter::VrtLevel() const {

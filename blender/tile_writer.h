@@ -4,6 +4,8 @@
 
 #include <set>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "blender/tile_grid.h"
 
@@ -17,7 +19,8 @@ namespace orthofuse {
 // Both are written atomically (to `.tmp`, then renamed), so a viewer never reads half a file.
 // Tiles already on disk (a resumed session) are found at construction and stay in the VRT.
 //
-// Thread-safety: none. One writer thread owns the object and every GDAL dataset it opens.
+// Thread-safety: none. One writer thread owns the object and every GDAL dataset it opens
+// (WriteTiles encodes on helper threads it joins before returning).
 //
 //   TileWriter writer(session_dir, 32649, TileGrid());
 //   for (const auto& [id, bgra] : dirty) writer.WriteTile(id, bgra);
@@ -40,6 +43,10 @@ class TileWriter {
   // row 0 at the north edge. Marks the VRT dirty. Throws InputError naming the file on
   // failure (unwritable folder, disk full); the previous version of the tile then stays.
   void WriteTile(const TileId& tile, const cv::Mat& bgra);
+  // Writes many tiles as WriteTile does, `threads` tiles at a time (each its own GDAL dataset:
+  // DEFLATE dominates a tile write). Every tile is attempted; the first failure is rethrown
+  // after the others, naming its file.
+  void WriteTiles(const std::vector<std::pair<TileId, cv::Mat>>& tiles, int threads = 2);
 
   // Rewrites mosaic.vrt (GDALBuildVRT over the VrtLevel() tiles, RGBA, extent = their
   // bounding box, missing tiles read as alpha 0) when a tile was added since the last call;

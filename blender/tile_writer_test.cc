@@ -182,5 +182,39 @@ TEST(TileWriter, BadInputNamesThePath) {
   EXPECT_THROW(TileWriter(dir, 12345678, TileGrid()), std::invalid_argument);
 }
 
+// Many tiles on two threads: each is the tile WriteTile writes; a tile that cannot be written
+// (a folder in its place) is named, and the others are written and known.
+TEST(TileWriter, WriteTilesOnTwoThreadsWritesEveryTileItCan) {
+  const std::string dir = testing::MakeTempDir("tile_writer");
+  TileWriter one(dir + "/one", 32649, TileGrid());
+  TileWriter many(dir + "/many", 32649, TileGrid());
+  std::vector<std::pair<TileId, cv::Mat>> tiles;
+  for (int k = 0; k < 9; ++k) {
+    const TileId t{0, 100 + k % 3, 200 + k / 3};
+    tiles.push_back({t, Pattern(t, k)});
+    one.WriteTile(t, tiles.back().second);
+  }
+  many.WriteTiles(tiles, 2);
+  EXPECT_EQ(many.tiles(), one.tiles());
+  for (const auto& [t, bgra] : tiles) {
+    RasterGrid a, b;
+    const cv::Mat ta = ReadGeoRaster(one.TilePath(t), &a), tb = ReadGeoRaster(many.TilePath(t), &b);
+    EXPECT_EQ(cv::norm(ta, tb, cv::NORM_INF), 0.0) << t.ToString();
+    EXPECT_EQ(a.x_min_m, b.x_min_m);
+    EXPECT_EQ(a.y_max_m, b.y_max_m);
+  }
+  TileWriter blocked(dir + "/blocked", 32649, TileGrid());
+  std::filesystem::create_directories(blocked.TilePath(tiles[4].first));
+  testing::WriteFile(blocked.TilePath(tiles[4].first) + "/x", "x");
+  try {
+    blocked.WriteTiles(tiles, 2);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("L0/101_201.tif"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(blocked.tiles().size(), 8u);
+  EXPECT_EQ(blocked.tiles().count(tiles[4].first), 0u);
+}
+
 }  // namespace
 }  // namespace orthofuse
