@@ -365,14 +365,19 @@ double OffsetVif(ceres::Problem* problem, FineFit* fit, double* info) {
   return h00 / *info;
 }
 
-// 1-sigma of the offset from ceres::Covariance (dense SVD: copes with a rank-deficient
-// Sim3); NaN when it cannot be computed.
-double OffsetSigma(ceres::Problem* problem, FineFit* fit) {
+// Dense SVD copes with a rank-deficient Sim3 (a map whose rotation the fixes do not fix).
+ceres::Covariance::Options DenseCovarianceOptions() {
   ceres::Covariance::Options options;
   options.algorithm_type = ceres::DENSE_SVD;
   options.null_space_rank = -1;
   options.min_reciprocal_condition_number = 1e-14;
-  ceres::Covariance covariance(options);
+  return options;
+}
+
+// 1-sigma of the offset from ceres::Covariance (dense SVD: copes with a rank-deficient
+// Sim3); NaN when it cannot be computed.
+double OffsetSigma(ceres::Problem* problem, FineFit* fit) {
+  ceres::Covariance covariance(DenseCovarianceOptions());
   const std::vector<std::pair<const double*, const double*>> blocks = {{fit->dt, fit->dt}};
   double var = std::numeric_limits<double>::quiet_NaN();
   if (!covariance.Compute(blocks, problem) || !covariance.GetCovarianceBlock(fit->dt, fit->dt, &var)) {
@@ -477,11 +482,7 @@ bool ChooseNadirPrior(std::vector<MapTrack>* maps, const std::vector<GpsSample>&
   const double sigma_rad = options.nadir_sigma_deg * M_PI / 180.0;
   if (!(sigma_rad > 0.0)) return false;
   std::unique_ptr<ceres::Problem> problem = BuildProblem(*maps, samples, pairs, inlier, dt_free, 0.0, fit);
-  ceres::Covariance::Options cov_options;
-  cov_options.algorithm_type = ceres::DENSE_SVD;
-  cov_options.null_space_rank = -1;
-  cov_options.min_reciprocal_condition_number = 1e-14;
-  ceres::Covariance covariance(cov_options);
+  ceres::Covariance covariance(DenseCovarianceOptions());
   std::vector<std::pair<const double*, const double*>> blocks;
   for (SimBlocks& b : fit->sims) blocks.push_back({b.q, b.q});
   const bool have_cov = covariance.Compute(blocks, problem.get());
