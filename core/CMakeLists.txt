@@ -72,3 +72,4 @@ orthofuse_add_test(NAME core/height_grid SRCS height_grid_test.cc LINK orthofuse
 orthofuse_add_test(NAME core/bundle_adjuster SRCS bundle_adjuster_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/bundle_adjuster_cost SRCS bundle_adjuster_cost_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/bundle_adjuster_abort SRCS bundle_adjuster_abort_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/slam_map SRCS slam_map_test.cc LINK orthofuse_core)

@@ -113,11 +113,11 @@ std::vector<std::pair<int, int>> MatchInWindow(const FrameFeatures& ref, const F
   const int n = static_cast<int>(ref.keypoints.size());
   std::vector<int> target(n, -1), distance(n, 257);
   if (!(window_px >= 0) || cur.keypoints.empty()) return {};
+  std::vector<int> candidates;
   for (int i = 0; i < n; ++i) {
     const cv::KeyPoint& kp = ref.keypoints[i];
     if (options.max_level >= 0 && kp.octave > options.max_level) continue;
-    const std::vector<int> candidates =
-        cur.FeaturesInArea(kp.pt.x, kp.pt.y, window_px, std::max(0, kp.octave - 1), kp.octave + 1);
+    cur.FeaturesInArea(kp.pt.x, kp.pt.y, window_px, std::max(0, kp.octave - 1), kp.octave + 1, &candidates);
     const Nearest nearest = FindNearest(ref.descriptors.ptr<uchar>(i), cur.descriptors, candidates);
     if (!Accept(nearest, options)) continue;
     target[i] = nearest.best_index;
@@ -153,12 +153,13 @@ std::vector<int> MatchByProjection(const std::vector<Eigen::Vector2d>& predicted
   std::vector<int> target(n, -1), distance(n, 257);
   const int num_levels = static_cast<int>(cur.level_scale.size());
   if (cur.keypoints.empty() || !(radius_px >= 0)) return target;
+  std::vector<int> candidates;
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector2d& p = predicted_px[i];
     if (!p.allFinite()) continue;
     const int level = std::clamp(predicted_level[i], 0, std::max(0, num_levels - 1));
     const double scale = num_levels > 0 ? cur.level_scale[level] : 1.0;
-    const std::vector<int> candidates = cur.FeaturesInArea(p.x(), p.y(), radius_px * scale, level - 1, level + 1);
+    cur.FeaturesInArea(p.x(), p.y(), radius_px * scale, level - 1, level + 1, &candidates);
     const Nearest nearest = FindNearest(query_descriptors.ptr<uchar>(i), cur.descriptors, candidates);
     if (!Accept(nearest, options)) continue;
     target[i] = nearest.best_index;

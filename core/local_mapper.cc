@@ -25,8 +25,14 @@ void Slam::Impl::MapperLoop() {
     ProcessKeyframe(*id);
     std::lock_guard<std::mutex> lock(idle_mutex_);
     --keyframes_pending_;
+    ++keyframes_mapped_;
     idle_cv_.notify_all();
   }
+}
+
+int64_t Slam::Impl::KeyframesMapped() {
+  std::lock_guard<std::mutex> lock(idle_mutex_);
+  return keyframes_mapped_;
 }
 
 void Slam::Impl::WaitForMapper(int64_t max_pending) {
@@ -78,6 +84,48 @@ double ThreadCpuMs() {
 }
 }  // namespace
 
+namespace slam_internal {
+
+SolverThread::SolverThread() : thread_([this] { Loop(); }) {}
+
+SolverThread::~SolverThread() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  thread_.join();
+}
+
+double SolverThread::Run(const std::function<void()>& job) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  job_ = &job;
+  done_ = false;
+  cv_.notify_all();
+  cv_.wait(lock, [&] { return done_; });
+  return cpu_ms_;
+}
+
+void SolverThread::Loop() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (true) {
+    cv_.wait(lock, [&] { return stop_ || job_ != nullptr; });
+    if (job_ == nullptr) return;  // stop_ and nothing left to run
+    const std::function<void()>* job = job_;
+    lock.unlock();
+    const double start = ThreadCpuMs();
+    (*job)();
+    const double cpu = ThreadCpuMs() - start;
+    lock.lock();
+    cpu_ms_ = cpu;
+    job_ = nullptr;
+    done_ = true;
+    cv_.notify_all();
+  }
+}
+
+}  // namespace slam_internal
+
 void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
   const auto start = std::chrono::steady_clock::now();
   const double start_cpu_ms = ThreadCpuMs();
@@ -101,9 +149,10 @@ void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
   const double fuse_ms = since_ms(t);
   t = std::chrono::steady_clock::now();
   const double ba_start_cpu_ms = ThreadCpuMs();
-  const std::vector<int64_t> moved = LocalBundleAdjustment(kf_id);
+  double solver_cpu_ms = 0.0;
+  const std::vector<int64_t> moved = LocalBundleAdjustment(kf_id, &solver_cpu_ms);
   const double ba_ms = since_ms(t);
-  const double ba_cpu_ms = ThreadCpuMs() - ba_start_cpu_ms;
+  const double ba_cpu_ms = ThreadCpuMs() - ba_start_cpu_ms + solver_cpu_ms;
   t = std::chrono::steady_clock::now();
   std::vector<int64_t> culled;
   if (options_.cull_keyframes) culled = CullKeyframes(kf_id);
@@ -127,7 +176,7 @@ void Slam::Impl::ProcessKeyframe(int64_t kf_id) {
   VLOG(1) << "keyframe " << kf_id << ": +" << created << " points, " << fused << " fused, " << moved.size()
           << " moved, " << culled.size() << " culled, " << ms << " ms (triangulation " << triangulate_ms
           << ", fusion " << fuse_ms << ", BA " << ba_ms << ", keyframe culling " << cull_ms << "; CPU "
-          << ThreadCpuMs() - start_cpu_ms << " ms, BA " << ba_cpu_ms << ")";
+          << ThreadCpuMs() - start_cpu_ms + solver_cpu_ms << " ms, BA " << ba_cpu_ms << ")";
   std::lock_guard<std::mutex> lock(stats_mutex_);
   mapping_ms_.push_back(ms);
 }
@@ -204,9 +253,7 @@ int Slam::Impl::TriangulateNewPoints(int64_t kf_id) {
       int kp1;
       int dist;
     };
-    std::vector<int> seen1(n.f->keypoints.size(), -1);
     std::vector<int> candidates;
-    int stamp = -1;
     std::vector<int> best_for1(n.f->keypoints.size(), -1);
     std::vector<int> best_dist1(n.f->keypoints.size(), 256);
     for (size_t k = 0; k < cur.f->keypoints.size(); ++k) {
@@ -224,27 +271,15 @@ int Slam::Impl::TriangulateNewPoints(int64_t kf_id) {
       if (half > 400) continue;
       const uchar* d0 = cur.f->descriptors.ptr<uchar>(static_cast<int>(k));
       int best = -1, best_d = 256, second_d = 256;
-      // The candidates: within `half` of the segment's middle and 3 level-pixels across it.
-      // Gathered by small discs along the segment (a disc of radius half around the middle
-      // would hold most of the image for a long segment), then visited in index order.
+      // The candidates: within `half` of the segment's middle and 3 level-pixels across it,
+      // gathered from the grid cells along the segment (a superset: the tests below decide),
+      // in index order.
       const int min_level = std::max(0, kp.octave - 1), max_level = kp.octave + 1;
       const int top_level = std::min(max_level, static_cast<int>(n.f->level_scale.size()) - 1);
       const double across_max = 3.0 * n.f->level_scale[std::max(0, top_level)];
-      const double step = 32.0;  // two cells of the keypoint grid
-      const double disc = std::sqrt(0.25 * step * step + across_max * across_max) + 0.5;
-      const int discs = std::max(1, static_cast<int>(std::ceil(2.0 * half / step)));
-      candidates.clear();
-      ++stamp;
-      for (int i = 0; i < discs; ++i) {
-        const Eigen::Vector2d c = mid + dir * (-half + (i + 0.5) * (2.0 * half / discs));
-        for (int q : n.f->FeaturesInArea(c.x(), c.y(), std::max(disc, half / discs + across_max), min_level, max_level)) {
-          if (seen1[q] != stamp) {
-            seen1[q] = stamp;
-            candidates.push_back(q);
-          }
-        }
-      }
-      std::sort(candidates.begin(), candidates.end());
+      const Eigen::Vector2d e0 = mid - half * dir, e1 = mid + half * dir;
+      n.f->FeaturesNearSegment(e0.x(), e0.y(), e1.x(), e1.y(), across_max + 0.5, min_level, max_level,
+                               &candidates);
       for (int c : candidates) {
         if (used1[c]) continue;
         const cv::KeyPoint& kq = n.f->keypoints[c];
@@ -405,7 +440,8 @@ int Slam::Impl::FuseWithNeighbours(int64_t kf_id) {
   return fused;
 }
 
-std::vector<int64_t> Slam::Impl::LocalBundleAdjustment(int64_t kf_id) {
+std::vector<int64_t> Slam::Impl::LocalBundleAdjustment(int64_t kf_id, double* solver_cpu_ms) {
+  *solver_cpu_ms = 0.0;
   BundleAdjustmentProblem ba;
   ba.intrinsics = K_;
   std::map<int64_t, Rigid3d> before;
@@ -483,7 +519,11 @@ std::vector<int64_t> Slam::Impl::LocalBundleAdjustment(int64_t kf_id) {
   std::vector<int> outliers;
   BundleAdjustmentOptions ba_options = options_.ba;
   if (options_.abort_ba_when_tracker_waits && !options_.deterministic) ba_options.abort = &ba_abort_;
-  if (!SolveBundleAdjustment(ba_options, &ba, extension.get(), &summary, &outliers)) {
+  bool solved = false;
+  if (ba_thread_ == nullptr) ba_thread_ = std::make_unique<SolverThread>();
+  *solver_cpu_ms = ba_thread_->Run(
+      [&] { solved = SolveBundleAdjustment(ba_options, &ba, extension.get(), &summary, &outliers); });
+  if (!solved) {
     LOG(WARNING) << "local BA at keyframe " << kf_id << " failed: " << summary.BriefReport();
     return {};
   }

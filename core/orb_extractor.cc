@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -333,12 +334,22 @@ FrameFeatures OrbExtractor::Extract(const cv::Mat& image) const {
 void FrameFeatures::BuildGrid() {
   grid_cols_ = std::max(1, static_cast<int>(std::ceil(width / kGridCellPx)));
   grid_rows_ = std::max(1, static_cast<int>(std::ceil(height / kGridCellPx)));
-  grid_.assign(static_cast<size_t>(grid_cols_) * grid_rows_, {});
-  for (int k = 0; k < static_cast<int>(keypoints.size()); ++k) {
+  const size_t cells = static_cast<size_t>(grid_cols_) * grid_rows_;
+  std::vector<int> cell_of(keypoints.size());
+  grid_start_.assign(cells + 1, 0);
+  for (size_t k = 0; k < keypoints.size(); ++k) {
     const cv::Point2f& p = keypoints[k].pt;
     const int i = std::clamp(static_cast<int>(std::floor(p.x / kGridCellPx)), 0, grid_cols_ - 1);
     const int j = std::clamp(static_cast<int>(std::floor(p.y / kGridCellPx)), 0, grid_rows_ - 1);
-    grid_[j * grid_cols_ + i].push_back(k);
+    cell_of[k] = j * grid_cols_ + i;
+    ++grid_start_[cell_of[k] + 1];
+  }
+  for (size_t c = 0; c < cells; ++c) grid_start_[c + 1] += grid_start_[c];
+  grid_entries_.resize(keypoints.size());
+  std::vector<int> fill(grid_start_.begin(), grid_start_.end() - 1);
+  for (size_t k = 0; k < keypoints.size(); ++k) {  // increasing index within each cell
+    const cv::KeyPoint& kp = keypoints[k];
+    grid_entries_[fill[cell_of[k]]++] = {kp.pt.x, kp.pt.y, kp.octave, static_cast<int>(k)};
   }
   grid_num_points_ = keypoints.size();
 }
@@ -346,34 +357,90 @@ void FrameFeatures::BuildGrid() {
 std::vector<int> FrameFeatures::FeaturesInArea(double x, double y, double r, int min_level,
                                                int max_level) const {
   std::vector<int> out;
-  if (!(r >= 0) || !std::isfinite(x) || !std::isfinite(y)) return out;
+  FeaturesInArea(x, y, r, min_level, max_level, &out);
+  return out;
+}
+
+void FrameFeatures::FeaturesInArea(double x, double y, double r, int min_level, int max_level,
+                                   std::vector<int>* out) const {
+  out->clear();
+  if (!(r >= 0) || !std::isfinite(x) || !std::isfinite(y)) return;
   const double r2 = r * r;
-  auto accept = [&](int k) {
-    const cv::KeyPoint& kp = keypoints[k];
-    if (kp.octave < min_level || (max_level >= 0 && kp.octave > max_level)) return false;
-    const double dx = kp.pt.x - x, dy = kp.pt.y - y;
-    return dx * dx + dy * dy <= r2;
-  };
-  if (grid_num_points_ != keypoints.size() || grid_.empty()) {
+  const int top = max_level >= 0 ? max_level : std::numeric_limits<int>::max();
+  if (grid_num_points_ != keypoints.size() || grid_start_.empty()) {
     LOG_FIRST_N(WARNING, 1) << "FrameFeatures::FeaturesInArea: grid is stale, call BuildGrid()";
     for (int k = 0; k < static_cast<int>(keypoints.size()); ++k) {
-      if (accept(k)) out.push_back(k);
+      const cv::KeyPoint& kp = keypoints[k];
+      if (kp.octave < min_level || kp.octave > top) continue;
+      const double dx = kp.pt.x - x, dy = kp.pt.y - y;
+      if (dx * dx + dy * dy <= r2) out->push_back(k);
     }
-    return out;
+    return;
   }
   // Keypoints outside the image were clamped into the border cells: extend the range there.
   auto cell = [](double v, int n) { return std::clamp(static_cast<int>(std::floor(v / kGridCellPx)), 0, n - 1); };
   const int i0 = cell(x - r, grid_cols_), i1 = cell(x + r, grid_cols_);
   const int j0 = cell(y - r, grid_rows_), j1 = cell(y + r, grid_rows_);
   for (int j = j0; j <= j1; ++j) {
-    for (int i = i0; i <= i1; ++i) {
-      for (int k : grid_[j * grid_cols_ + i]) {
-        if (accept(k)) out.push_back(k);
-      }
+    // The cells i0..i1 of a row are contiguous in grid_entries_.
+    const GridEntry* e = grid_entries_.data() + grid_start_[j * grid_cols_ + i0];
+    const GridEntry* end = grid_entries_.data() + grid_start_[j * grid_cols_ + i1 + 1];
+    for (; e != end; ++e) {
+      if (e->octave < min_level || e->octave > top) continue;
+      const double dx = e->x - x, dy = e->y - y;
+      if (dx * dx + dy * dy <= r2) out->push_back(e->index);
     }
   }
-  std::sort(out.begin(), out.end());
-  return out;
+  if (j1 > j0 || i1 > i0) std::sort(out->begin(), out->end());
+}
+
+void FrameFeatures::FeaturesNearSegment(double ax, double ay, double bx, double by, double w,
+                                        int min_level, int max_level, std::vector<int>* out) const {
+  out->clear();
+  if (!(w >= 0) || !std::isfinite(ax) || !std::isfinite(ay) || !std::isfinite(bx) || !std::isfinite(by)) return;
+  const double dx = bx - ax, dy = by - ay;
+  const double len2 = dx * dx + dy * dy;
+  const double w2 = w * w;
+  const int top = max_level >= 0 ? max_level : std::numeric_limits<int>::max();
+  auto near = [&](double px, double py) {
+    const double t = len2 > 0 ? std::clamp(((px - ax) * dx + (py - ay) * dy) / len2, 0.0, 1.0) : 0.0;
+    const double ex = px - (ax + t * dx), ey = py - (ay + t * dy);
+    return ex * ex + ey * ey <= w2;
+  };
+  if (grid_num_points_ != keypoints.size() || grid_start_.empty()) {
+    LOG_FIRST_N(WARNING, 1) << "FrameFeatures::FeaturesNearSegment: grid is stale, call BuildGrid()";
+    for (int k = 0; k < static_cast<int>(keypoints.size()); ++k) {
+      const cv::KeyPoint& kp = keypoints[k];
+      if (kp.octave >= min_level && kp.octave <= top && near(kp.pt.x, kp.pt.y)) out->push_back(k);
+    }
+    return;
+  }
+  auto cell = [](double v, int n) { return std::clamp(static_cast<int>(std::floor(v / kGridCellPx)), 0, n - 1); };
+  const int j0 = cell(std::min(ay, by) - w, grid_rows_), j1 = cell(std::max(ay, by) + w, grid_rows_);
+  for (int j = j0; j <= j1; ++j) {
+    // A capsule point in this row (border rows reach past the image) is within w of a
+    // segment point whose y is within w of the row: the x range of those, widened by w.
+    const double y0 = j == 0 ? -std::numeric_limits<double>::infinity() : j * kGridCellPx - w;
+    const double y1 = j == grid_rows_ - 1 ? std::numeric_limits<double>::infinity() : (j + 1) * kGridCellPx + w;
+    double t0 = 0.0, t1 = 1.0;
+    if (dy != 0) {
+      double ta = (y0 - ay) / dy, tb = (y1 - ay) / dy;
+      if (ta > tb) std::swap(ta, tb);
+      t0 = std::max(t0, ta);
+      t1 = std::min(t1, tb);
+      if (t0 > t1) continue;
+    } else if (ay < y0 || ay > y1) {
+      continue;
+    }
+    const double xa = ax + t0 * dx, xb = ax + t1 * dx;
+    const int i0 = cell(std::min(xa, xb) - w, grid_cols_), i1 = cell(std::max(xa, xb) + w, grid_cols_);
+    const GridEntry* e = grid_entries_.data() + grid_start_[j * grid_cols_ + i0];
+    const GridEntry* end = grid_entries_.data() + grid_start_[j * grid_cols_ + i1 + 1];
+    for (; e != end; ++e) {
+      if (e->octave >= min_level && e->octave <= top && near(e->x, e->y)) out->push_back(e->index);
+    }
+  }
+  std::sort(out->begin(), out->end());
 }
 
 int DescriptorDistance(const cv::Mat& a, const cv::Mat& b) {

@@ -47,18 +47,37 @@ struct FrameFeatures {
   // Indices of keypoints within radius r (pixels, Euclidean: dx^2 + dy^2 <= r^2) of (x, y)
   // whose octave is in [min_level, max_level] (max_level < 0: no upper bound), in increasing
   // index order. Uses the grid built by BuildGrid(); O(points in the cells). When the grid is
-  // stale (keypoints edited without BuildGrid) it falls back to a linear scan.
+  // stale (keypoints added or removed without BuildGrid) it falls back to a linear scan.
   std::vector<int> FeaturesInArea(double x, double y, double r, int min_level = 0,
                                   int max_level = -1) const;
+  // The same into *out (cleared first; its capacity is reused: the matchers call this once
+  // per query point).
+  void FeaturesInArea(double x, double y, double r, int min_level, int max_level,
+                      std::vector<int>* out) const;
+  // Indices of keypoints within distance w of the segment from (ax, ay) to (bx, by) (a
+  // capsule: the perpendicular distance inside the segment, the distance to the nearer end
+  // beyond it), octave in [min_level, max_level] (max_level < 0: no upper bound), in
+  // increasing index order, into *out (cleared first). Visits only the grid cells along the
+  // segment (the epipolar search of triangulation).
+  void FeaturesNearSegment(double ax, double ay, double bx, double by, double w, int min_level,
+                           int max_level, std::vector<int>* out) const;
   // Builds the lookup grid over `keypoints`; Extract calls it; call again after editing
   // keypoints. Keypoints outside [0, width) x [0, height) are clamped into the border cells.
   void BuildGrid();
 
  private:
   static constexpr double kGridCellPx = 16.0;  // small against typical search radii (15-100 px)
+  // A keypoint as the grid holds it: the cells' entries are contiguous (one cache line for
+  // four keypoints), so that a lookup reads no cv::KeyPoint.
+  struct GridEntry {
+    float x, y;
+    int octave;
+    int index;
+  };
   int grid_cols_ = 0, grid_rows_ = 0;
-  size_t grid_num_points_ = 0;             // keypoints.size() when the grid was built
-  std::vector<std::vector<int>> grid_;     // grid_rows_ * grid_cols_ cells of keypoint indices
+  size_t grid_num_points_ = 0;         // keypoints.size() when the grid was built
+  std::vector<int> grid_start_;        // grid_rows_ * grid_cols_ + 1 offsets into grid_entries_
+  std::vector<GridEntry> grid_entries_;  // by cell (row-major), then by index
 };
 
 class OrbExtractor {

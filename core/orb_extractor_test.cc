@@ -129,6 +129,33 @@ TEST(OrbExtractor, FeaturesInAreaEqualsBruteForce) {
   EXPECT_TRUE(f.FeaturesInArea(100, 100, -1).empty());
 }
 
+TEST(OrbExtractor, FeaturesNearSegmentEqualsBruteForce) {
+  const FrameFeatures f = OrbExtractor(OrbOptions()).Extract(SyntheticImage(960, 540, 5));
+  Rng rng(11);
+  std::vector<int> got;
+  for (int trial = 0; trial < 400; ++trial) {
+    const double ax = rng.Uniform(-60, 1020), ay = rng.Uniform(-60, 600);
+    // Long and short segments, every direction, some horizontal, vertical or a point.
+    double bx = ax + rng.Uniform(-500, 500), by = ay + rng.Uniform(-500, 500);
+    if (trial % 10 == 0) by = ay;
+    if (trial % 10 == 1) bx = ax;
+    if (trial % 10 == 2) bx = ax, by = ay;
+    const double w = rng.Uniform(0, 30);
+    const int min_level = rng.Int(0, 3), max_level = rng.Int(-1, 7);
+    std::vector<int> expected;
+    const double dx = bx - ax, dy = by - ay, len2 = dx * dx + dy * dy;
+    for (int k = 0; k < static_cast<int>(f.keypoints.size()); ++k) {
+      const cv::KeyPoint& kp = f.keypoints[k];
+      if (kp.octave < min_level || (max_level >= 0 && kp.octave > max_level)) continue;
+      const double t = len2 > 0 ? std::clamp(((kp.pt.x - ax) * dx + (kp.pt.y - ay) * dy) / len2, 0.0, 1.0) : 0.0;
+      const double ex = kp.pt.x - (ax + t * dx), ey = kp.pt.y - (ay + t * dy);
+      if (ex * ex + ey * ey <= w * w) expected.push_back(k);
+    }
+    f.FeaturesNearSegment(ax, ay, bx, by, w, min_level, max_level, &got);
+    ASSERT_EQ(got, expected) << ax << " " << ay << " " << bx << " " << by << " " << w;
+  }
+}
+
 TEST(OrbExtractor, UniformImageWithSmallPatch) {
   cv::Mat image(540, 960, CV_8U, cv::Scalar(90));
   const cv::Mat texture = SyntheticImage(120, 100, 6);

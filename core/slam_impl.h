@@ -9,6 +9,8 @@
 #include <atomic>
 #include <cmath>
 #include <condition_variable>
+#include <functional>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -45,6 +47,32 @@ struct PointCopy {
 };
 
 
+// A thread that runs one job at a time for the caller, who waits for it: local BA's Ceres
+// solve. Ceres allocates ~30 000 small objects per solve (residual blocks, the block
+// structure's rows); on the mapper thread they land between the map's long-lived points and
+// observations, in a heap that fragments as the flight goes on, and the same solve became
+// 2-4x slower by the end of phantom3-village. glibc gives this thread a malloc arena of its
+// own, which holds nothing between solves.
+class SolverThread {
+ public:
+  SolverThread();
+  ~SolverThread();
+  SolverThread(const SolverThread&) = delete;
+  SolverThread& operator=(const SolverThread&) = delete;
+  // Runs `job` on the thread and returns when it is done, with the job's thread CPU ms.
+  double Run(const std::function<void()>& job);
+
+ private:
+  void Loop();
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  const std::function<void()>* job_ = nullptr;
+  bool done_ = false;
+  bool stop_ = false;
+  double cpu_ms_ = 0.0;
+  std::thread thread_;  // last: started once the fields above exist
+};
+
 inline int PredictLevel(double distance, double max_distance, const FrameFeatures& f) {
   const int levels = static_cast<int>(f.level_scale.size());
   if (levels <= 1 || distance <= 0 || max_distance <= 0) return 0;
@@ -57,6 +85,7 @@ inline int PredictLevel(double distance, double max_distance, const FrameFeature
 
 using slam_internal::kNoPoint;
 using slam_internal::PointCopy;
+using slam_internal::SolverThread;
 using slam_internal::PredictLevel;
 using slam_internal::WorkingFrame;
 
@@ -111,11 +140,13 @@ class Slam::Impl {
   std::mutex idle_mutex_;
   std::condition_variable idle_cv_;
   int64_t keyframes_pending_ = 0;  // pushed and not yet processed
+  int64_t keyframes_mapped_ = 0;   // processed by the mapper thread (0 in deterministic mode)
   // Set by the tracker while it waits for the mapper, cleared when it stops waiting; local BA
   // polls it (options_.abort_ba_when_tracker_waits). The one field two threads share outside
   // a lock: a flag, as ORB-SLAM's abort is.
   std::atomic<bool> ba_abort_{false};
   std::vector<int64_t> recent_points_;  // points created in recent keyframes (mapper only)
+  std::unique_ptr<SolverThread> ba_thread_;  // local BA's solves (made by the first one)
 
   // Hooks.
   mutable std::mutex hooks_mutex_;
@@ -158,11 +189,14 @@ class Slam::Impl {
   void MapperLoop();
   // Blocks until at most `max_pending` keyframes wait for (or are in) local mapping.
   void WaitForMapper(int64_t max_pending);
+  // Keyframes the mapper thread has finished (changes only in threaded mode).
+  int64_t KeyframesMapped();
   void ProcessKeyframe(int64_t kf_id);
   void CullRecentPoints(int64_t kf_id);
   int TriangulateNewPoints(int64_t kf_id);
   int FuseWithNeighbours(int64_t kf_id);
-  std::vector<int64_t> LocalBundleAdjustment(int64_t kf_id);
+  // *solver_cpu_ms: the CPU time of the solve, which runs on ba_thread_.
+  std::vector<int64_t> LocalBundleAdjustment(int64_t kf_id, double* solver_cpu_ms);
   std::vector<int64_t> CullKeyframes(int64_t kf_id);
   KeyframeMessage MessageFor(const SlamKeyframe& kf, KeyframeMessage::Kind kind);
   void Emit(std::vector<KeyframeMessage> messages);

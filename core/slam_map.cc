@@ -1,32 +1,57 @@
 #include "core/slam_map.h"
 
 #include <algorithm>
+#include <cstring>
 
 #include "core/orb_extractor.h"
 
 namespace orthofuse {
 
+namespace {
+template <typename T>
+void SetIndex(std::vector<T*>* index, int64_t id, T* value, int64_t max_id) {
+  if (id < 0 || id >= max_id) return;
+  if (static_cast<size_t>(id) >= index->size()) {
+    if (value == nullptr) return;
+    index->resize(std::max(static_cast<size_t>(id) + 1, 2 * index->size()), nullptr);
+  }
+  (*index)[static_cast<size_t>(id)] = value;
+}
+}  // namespace
+
 SlamKeyframe* SlamMap::AddKeyframe(std::unique_ptr<SlamKeyframe> kf) {
   SlamKeyframe* raw = kf.get();
   keyframes_[kf->id] = std::move(kf);
+  SetIndex(&keyframe_index_, raw->id, raw, kMaxIndexedId);
   return raw;
 }
 
 MapPoint* SlamMap::AddPoint(std::unique_ptr<MapPoint> point) {
   MapPoint* raw = point.get();
   points_[point->id] = std::move(point);
+  SetIndex(&point_index_, raw->id, raw, kMaxIndexedId);
   return raw;
 }
 
-SlamKeyframe* SlamMap::keyframe(int64_t id) {
+const SlamKeyframe* SlamMap::FindKeyframe(int64_t id) const {
+  if (id >= 0 && id < kMaxIndexedId) {
+    return static_cast<size_t>(id) < keyframe_index_.size() ? keyframe_index_[static_cast<size_t>(id)] : nullptr;
+  }
   auto it = keyframes_.find(id);
   return it == keyframes_.end() ? nullptr : it->second.get();
 }
 
-MapPoint* SlamMap::point(int64_t id) {
+const MapPoint* SlamMap::FindPoint(int64_t id) const {
+  if (id >= 0 && id < kMaxIndexedId) {
+    return static_cast<size_t>(id) < point_index_.size() ? point_index_[static_cast<size_t>(id)] : nullptr;
+  }
   auto it = points_.find(id);
   return it == points_.end() ? nullptr : it->second.get();
 }
+
+SlamKeyframe* SlamMap::keyframe(int64_t id) { return const_cast<SlamKeyframe*>(FindKeyframe(id)); }
+
+MapPoint* SlamMap::point(int64_t id) { return const_cast<MapPoint*>(FindPoint(id)); }
 
 void SlamMap::AddObservation(int64_t kf_id, int kp, int64_t point_id) {
   SlamKeyframe* kf = keyframe(kf_id);
@@ -45,6 +70,7 @@ void SlamMap::AddObservation(int64_t kf_id, int kp, int64_t point_id) {
     if (SlamKeyframe* o = keyframe(other)) ++o->covisibility[kf_id];
   }
   mp->observations[kf_id] = kp;
+  mp->descriptor_stale = true;
   kf->point_ids[kp] = point_id;
 }
 
@@ -59,6 +85,7 @@ void SlamMap::EraseObservation(int64_t kf_id, int64_t point_id) {
     kf->point_ids[it->second] = -1;
   }
   mp->observations.erase(it);
+  mp->descriptor_stale = true;
   for (const auto& [other, unused] : mp->observations) {
     (void)unused;
     auto dec = [](std::map<int64_t, int>* cov, int64_t id) {
@@ -139,7 +166,10 @@ void SlamMap::PurgeBadPoints() {
   // grew with the flight).
   for (int64_t id : bad_points_) {
     auto it = points_.find(id);
-    if (it != points_.end() && it->second->bad) points_.erase(it);
+    if (it != points_.end() && it->second->bad) {
+      SetIndex(&point_index_, id, static_cast<MapPoint*>(nullptr), kMaxIndexedId);
+      points_.erase(it);
+    }
   }
   bad_points_.clear();
 }
@@ -147,28 +177,28 @@ void SlamMap::PurgeBadPoints() {
 void SlamMap::UpdatePointGeometry(int64_t point_id) {
   MapPoint* mp = point(point_id);
   if (mp == nullptr || mp->bad || mp->observations.empty()) return;
-  std::vector<cv::Mat> descriptors;
+  // Raw descriptor rows (no cv::Mat headers: this runs for every point after each local BA).
+  thread_local std::vector<const uchar*> descriptors;
+  descriptors.clear();
+  const bool want_descriptor = mp->descriptor_stale || mp->descriptor.empty();
   Eigen::Vector3d direction = Eigen::Vector3d::Zero();
   int n = 0;
-  int64_t newest = -1;
+  const SlamKeyframe* ref = nullptr;  // the newest observation's keyframe
   int newest_kp = -1;
   for (const auto& [kf_id, kp] : mp->observations) {
-    SlamKeyframe* kf = keyframe(kf_id);
+    const SlamKeyframe* kf = keyframe(kf_id);
     if (kf == nullptr || kf->bad || kp < 0 || kp >= kf->features.descriptors.rows) continue;
-    descriptors.push_back(kf->features.descriptors.row(kp));
+    if (want_descriptor) descriptors.push_back(kf->features.descriptors.ptr<uchar>(kp));
     const Eigen::Vector3d ray = mp->p_in_world - kf->Centre();
     if (ray.norm() > 0) direction += ray.normalized();
     ++n;
-    if (kf_id > newest) {
-      newest = kf_id;
-      newest_kp = kp;
-    }
+    ref = kf;  // observations are in increasing keyframe id order
+    newest_kp = kp;
   }
   if (n == 0) return;
   mp->view_direction = direction.normalized();
   // Distance range at which the point's ORB scale can be matched (ORB-SLAM's
   // UpdateNormalAndDepth), from the newest observation.
-  SlamKeyframe* ref = keyframe(newest);
   const FrameFeatures& f = ref->features;
   const double dist = (mp->p_in_world - ref->Centre()).norm();
   const int level = f.keypoints[newest_kp].octave;
@@ -176,22 +206,35 @@ void SlamMap::UpdatePointGeometry(int64_t point_id) {
   const int levels = static_cast<int>(f.level_scale.size());
   mp->max_distance = dist * level_factor;
   mp->min_distance = mp->max_distance / (levels > 0 ? f.level_scale[levels - 1] : 1.0);
+  if (!want_descriptor) return;
+  mp->descriptor_stale = false;
   // Descriptor: the one with the least median distance to the others.
+  auto take = [&](const uchar* d) {
+    // In place when no copy shares the row (copies are made under the map's lock, which the
+    // caller holds); else a fresh row, so that copies handed out keep theirs.
+    const cv::Mat& old = mp->descriptor;
+    const bool sole = old.rows == 1 && old.cols == 32 && old.type() == CV_8U && old.u != nullptr &&
+                      __atomic_load_n(&old.u->refcount, __ATOMIC_ACQUIRE) == 1;
+    if (!sole) mp->descriptor = cv::Mat(1, 32, CV_8U);
+    std::memcpy(mp->descriptor.ptr<uchar>(0), d, 32);
+  };
   if (descriptors.size() <= 2) {
-    mp->descriptor = descriptors.back().clone();
+    take(descriptors.back());
     return;
   }
   const size_t m = descriptors.size();
-  std::vector<std::vector<int>> d(m, std::vector<int>(m, 0));
+  thread_local std::vector<int> d;
+  thread_local std::vector<int> row;
+  d.assign(m * m, 0);
   for (size_t i = 0; i < m; ++i) {
     for (size_t j = i + 1; j < m; ++j) {
-      d[i][j] = d[j][i] = DescriptorDistance(descriptors[i], descriptors[j]);
+      d[i * m + j] = d[j * m + i] = HammingDistance32(descriptors[i], descriptors[j]);
     }
   }
   int best_median = 1 << 30;
   size_t best = 0;
   for (size_t i = 0; i < m; ++i) {
-    std::vector<int> row = d[i];
+    row.assign(d.begin() + static_cast<std::ptrdiff_t>(i * m), d.begin() + static_cast<std::ptrdiff_t>((i + 1) * m));
     std::nth_element(row.begin(), row.begin() + (m - 1) / 2, row.end());
     const int median = row[(m - 1) / 2];
     if (median < best_median) {
@@ -199,16 +242,16 @@ void SlamMap::UpdatePointGeometry(int64_t point_id) {
       best = i;
     }
   }
-  mp->descriptor = descriptors[best].clone();
+  take(descriptors[best]);
 }
 
 std::vector<int64_t> SlamMap::BestCovisible(int64_t kf_id, int n) const {
-  auto it = keyframes_.find(kf_id);
-  if (it == keyframes_.end()) return {};
+  const SlamKeyframe* kf = FindKeyframe(kf_id);
+  if (kf == nullptr) return {};
   std::vector<std::pair<int, int64_t>> ranked;
-  for (const auto& [other, weight] : it->second->covisibility) {
-    auto o = keyframes_.find(other);
-    if (o == keyframes_.end() || o->second->bad) continue;
+  for (const auto& [other, weight] : kf->covisibility) {
+    const SlamKeyframe* o = FindKeyframe(other);
+    if (o == nullptr || o->bad) continue;
     ranked.push_back({weight, other});
   }
   // Ties broken by id so that the result is deterministic.
@@ -232,15 +275,15 @@ std::vector<int64_t> SlamMap::KeyframesOfMap(int map_id) const {
 }
 
 double SlamMap::MedianDepth(int64_t kf_id) const {
-  auto it = keyframes_.find(kf_id);
-  if (it == keyframes_.end()) return 1.0;
-  const SlamKeyframe& kf = *it->second;
+  const SlamKeyframe* found = FindKeyframe(kf_id);
+  if (found == nullptr) return 1.0;
+  const SlamKeyframe& kf = *found;
   std::vector<double> depths;
   for (int64_t pid : kf.point_ids) {
     if (pid < 0) continue;
-    auto p = points_.find(pid);
-    if (p == points_.end() || p->second->bad) continue;
-    depths.push_back((kf.cam_from_world * p->second->p_in_world).z());
+    const MapPoint* p = FindPoint(pid);
+    if (p == nullptr || p->bad) continue;
+    depths.push_back((kf.cam_from_world * p->p_in_world).z());
   }
   if (depths.empty()) return 1.0;
   std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
@@ -248,14 +291,14 @@ double SlamMap::MedianDepth(int64_t kf_id) const {
 }
 
 int SlamMap::TrackedPoints(int64_t kf_id, int min_observations) const {
-  auto it = keyframes_.find(kf_id);
-  if (it == keyframes_.end()) return 0;
+  const SlamKeyframe* kf = FindKeyframe(kf_id);
+  if (kf == nullptr) return 0;
   int n = 0;
-  for (int64_t pid : it->second->point_ids) {
+  for (int64_t pid : kf->point_ids) {
     if (pid < 0) continue;
-    auto p = points_.find(pid);
-    if (p == points_.end() || p->second->bad) continue;
-    if (static_cast<int>(p->second->observations.size()) >= min_observations) ++n;
+    const MapPoint* p = FindPoint(pid);
+    if (p == nullptr || p->bad) continue;
+    if (static_cast<int>(p->observations.size()) >= min_observations) ++n;
   }
   return n;
 }

@@ -54,6 +54,9 @@ struct MapPoint {
   int visible = 1;  // frames in which it was predicted to be seen
   int found = 1;    // and actually matched
   bool bad = false;
+  // The observations changed since `descriptor` was chosen (UpdatePointGeometry recomputes
+  // it only then: the choice depends on the observations alone).
+  bool descriptor_stale = true;
 };
 
 class SlamMap {
@@ -89,7 +92,8 @@ class SlamMap {
   void PurgeBadPoints();
 
   // Recomputes a point's descriptor (the observation with the least median distance to the
-  // others), its view direction and distance range from its observations.
+  // others; only when its observations changed since the last time), its view direction and
+  // distance range from its observations.
   void UpdatePointGeometry(int64_t point_id);
 
   // Up to n keyframes with the most shared points with `kf_id`, best first (not bad).
@@ -110,6 +114,13 @@ class SlamMap {
   std::map<int64_t, std::unique_ptr<SlamKeyframe>> keyframes_;
   std::map<int64_t, std::unique_ptr<MapPoint>> points_;
   std::vector<int64_t> bad_points_;  // made bad since the last PurgeBadPoints()
+  // Direct lookup by id for ids in [0, kMaxIndexedId) (ids are handed out in sequence):
+  // keyframe() and point() are the map's hottest calls; other ids go through the maps.
+  static constexpr int64_t kMaxIndexedId = int64_t{1} << 26;
+  std::vector<SlamKeyframe*> keyframe_index_;
+  std::vector<MapPoint*> point_index_;
+  const SlamKeyframe* FindKeyframe(int64_t id) const;
+  const MapPoint* FindPoint(int64_t id) const;
 };
 
 }  // namespace orthofuse

@@ -9,9 +9,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <set>
-#include <unordered_map>
 #include <unordered_set>
 
 #include "core/slam_impl.h"
@@ -221,15 +221,27 @@ std::vector<PointCopy> Slam::Impl::LocalMapPoints(const WorkingFrame& frame, int
       if (static_cast<int>(kfs.size()) >= options_.local_map_keyframes) break;
     }
   }
-  std::unordered_set<int64_t> added;
+  // Each point once, at its first occurrence (keyframe order, then keypoint order), without
+  // a hash set's node per point.
+  std::vector<int64_t> ids;
   for (int64_t kf_id : kfs) {
-    const SlamKeyframe* kf = map_.keyframe(kf_id);
-    for (int64_t pid : kf->point_ids) {
-      if (pid < 0 || !added.insert(pid).second) continue;
-      const MapPoint* mp = map_.point(pid);
-      if (mp == nullptr || mp->bad) continue;
-      out.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+    for (int64_t pid : map_.keyframe(kf_id)->point_ids) {
+      if (pid >= 0) ids.push_back(pid);
     }
+  }
+  std::vector<std::pair<int64_t, int>> order(ids.size());
+  for (size_t i = 0; i < ids.size(); ++i) order[i] = {ids[i], static_cast<int>(i)};
+  std::sort(order.begin(), order.end());
+  std::vector<char> first(ids.size(), 0);
+  for (size_t i = 0; i < order.size(); ++i) {
+    if (i == 0 || order[i].first != order[i - 1].first) first[order[i].second] = 1;
+  }
+  out.reserve(order.size());
+  for (size_t i = 0; i < ids.size(); ++i) {
+    if (!first[i]) continue;
+    const MapPoint* mp = map_.point(ids[i]);
+    if (mp == nullptr || mp->bad) continue;
+    out.push_back({ids[i], mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
   }
   return out;
 }
@@ -240,11 +252,14 @@ std::vector<PointCopy> Slam::Impl::LocalMapPoints(const WorkingFrame& frame, int
 int Slam::Impl::MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCopy>& points, double radius,
                                  const Rigid3d& start, bool keep_existing) {
   const FrameFeatures& f = frame->features;
-  std::unordered_set<int64_t> already;
+  // Sorted id arrays instead of hash sets: one allocation, not one per point (the local map
+  // holds thousands of points, and this runs several times per frame).
+  std::vector<int64_t> already;
   if (keep_existing) {
     for (int64_t pid : frame->point_ids) {
-      if (pid >= 0) already.insert(pid);
+      if (pid >= 0) already.push_back(pid);
     }
+    std::sort(already.begin(), already.end());
   } else {
     std::fill(frame->point_ids.begin(), frame->point_ids.end(), kNoPoint);
   }
@@ -252,11 +267,12 @@ int Slam::Impl::MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCop
   std::vector<Eigen::Vector2d> predicted;
   std::vector<int> levels;
   std::vector<int> which;
-  cv::Mat descriptors;
-  descriptors.reserve(static_cast<int>(points.size()));
+  predicted.reserve(points.size());
+  levels.reserve(points.size());
+  which.reserve(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
     const PointCopy& p = points[i];
-    if (already.count(p.id)) continue;
+    if (!already.empty() && std::binary_search(already.begin(), already.end(), p.id)) continue;
     Eigen::Vector2d px;
     if (!ProjectPinhole(K_, start, p.p, &px)) continue;
     if (px.x() < 0 || px.y() < 0 || px.x() >= f.width || px.y() >= f.height) continue;
@@ -268,9 +284,12 @@ int Slam::Impl::MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCop
     predicted.push_back(px);
     levels.push_back(PredictLevel(dist, p.max_distance, f));
     which.push_back(static_cast<int>(i));
-    descriptors.push_back(p.descriptor);
   }
   if (!predicted.empty()) {
+    cv::Mat descriptors(static_cast<int>(which.size()), 32, CV_8U);
+    for (size_t q = 0; q < which.size(); ++q) {
+      points[which[q]].descriptor.copyTo(descriptors.row(static_cast<int>(q)));
+    }
     const std::vector<int> found = MatchByProjection(predicted, levels, descriptors, f, radius, options_.match);
     for (size_t q = 0; q < found.size(); ++q) {
       const int kp = found[q];
@@ -280,20 +299,23 @@ int Slam::Impl::MatchAndOptimise(WorkingFrame* frame, const std::vector<PointCop
     }
   }
   // Pose from all matches.
-  std::unordered_map<int64_t, const PointCopy*> by_id;
-  for (const PointCopy& p : points) by_id[p.id] = &p;
+  // id -> point; the last of equal ids, as a map assignment would keep.
+  std::vector<std::pair<int64_t, int>> by_id(points.size());
+  for (size_t i = 0; i < points.size(); ++i) by_id[i] = {points[i].id, static_cast<int>(i)};
+  std::sort(by_id.begin(), by_id.end());
   std::vector<PoseObservation> obs;
   std::vector<int> obs_kp;
   for (size_t k = 0; k < frame->point_ids.size(); ++k) {
     const int64_t pid = frame->point_ids[k];
     if (pid < 0) continue;
-    auto it = by_id.find(pid);
-    if (it == by_id.end()) {
+    auto it = std::upper_bound(by_id.begin(), by_id.end(), std::make_pair(pid, std::numeric_limits<int>::max()));
+    if (it == by_id.begin() || std::prev(it)->first != pid) {
       frame->point_ids[k] = kNoPoint;
       continue;
     }
+    const PointCopy& point = points[std::prev(it)->second];
     const cv::KeyPoint& kp = f.keypoints[k];
-    obs.push_back({it->second->p, Eigen::Vector2d(kp.pt.x, kp.pt.y), f.level_scale[kp.octave]});
+    obs.push_back({point.p, Eigen::Vector2d(kp.pt.x, kp.pt.y), f.level_scale[kp.octave]});
     obs_kp.push_back(static_cast<int>(k));
   }
   Rigid3d pose = start;
@@ -389,11 +411,41 @@ bool Slam::Impl::TrackFrame(WorkingFrame* frame) {
     ++stats_.relocalisations;
   }
   // 3. The local map through the first pose.
+  const int64_t mapped_before = KeyframesMapped();
   int64_t best_kf = -1;
   const std::vector<PointCopy> local = LocalMapPoints(*frame, &best_kf);
   inliers = MatchAndOptimise(frame, local, options_.refine_radius_px, frame->cam_from_world, true);
   if (inliers < options_.min_tracked_inliers) return false;
   if (best_kf >= 0) ref_kf_ = best_kf;
+  bool need_keyframe = NeedKeyframe(*frame, inliers);
+  if (need_keyframe) {
+    // Aerial video sees new ground all the time: the next frames need the points the mapper
+    // triangulates from the previous keyframe. In replay the tracker waits for them rather
+    // than run ahead into an empty map (live mode with frame dropping: wave 2).
+    WaitForMapper(options_.max_keyframes_in_mapping - 1);
+    if (KeyframesMapped() != mapped_before) {
+      // The mapper finished a keyframe after this frame's local map was taken: the points
+      // it triangulated (the new ground this frame shares with that keyframe) were not
+      // matched. A keyframe made without them starts with fewer points and a weaker link to
+      // its predecessor, and on a flight where every frame is a keyframe that compounds
+      // until tracking is lost. So match the local map again before the frame becomes one.
+      best_kf = -1;
+      const std::vector<PointCopy> fresh = LocalMapPoints(*frame, &best_kf);
+      const Rigid3d first = frame->cam_from_world;
+      const std::vector<int64_t> first_ids = frame->point_ids;
+      const int again = MatchAndOptimise(frame, fresh, options_.refine_radius_px, first, true);
+      VLOG(2) << "frame " << frame->index << ": local map again after mapping, " << fresh.size() << " points, "
+              << inliers << " -> " << again << " inliers";
+      if (again >= inliers) {
+        inliers = again;
+        if (best_kf >= 0) ref_kf_ = best_kf;
+        need_keyframe = NeedKeyframe(*frame, inliers);
+      } else {
+        frame->cam_from_world = first;
+        frame->point_ids = first_ids;
+      }
+    }
+  }
   // Visibility counters for point culling.
   {
     std::lock_guard<std::mutex> lock(map_.mutex());
@@ -405,13 +457,7 @@ bool Slam::Impl::TrackFrame(WorkingFrame* frame) {
       }
     }
   }
-  if (NeedKeyframe(*frame, inliers)) {
-    // Aerial video sees new ground all the time: the next frames need the points the mapper
-    // triangulates from the previous keyframe. In replay the tracker waits for them rather
-    // than run ahead into an empty map (live mode with frame dropping: wave 2).
-    WaitForMapper(options_.max_keyframes_in_mapping - 1);
-    MakeKeyframe(*frame);
-  }
+  if (need_keyframe) MakeKeyframe(*frame);
   return true;
 }
 
