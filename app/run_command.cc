@@ -289,16 +289,18 @@ class Backend {
         break;
       }
     }
-    // Every kUpdateBatch new keyframes the settled ones are re-posed and the ground model
-    // takes their (bundle-adjusted) map points.
+    // Every kUpdateBatch new keyframes the settled ones are re-posed; the ground model takes
+    // the (bundle-adjusted) map points of each keyframe as it settles.
     const bool batch = sims_changed || (new_keyframe && new_keyframes_ % kUpdateBatch == 0);
     if (!session_) {
       RebuildGround(sims);
       StartSession(sims);
     } else if (sims_changed) {
       RebuildGround(sims);  // map points moved with the georeference: rebuilt from all of them
-    } else if (batch) {
-      AddSettledGroundPoints(sims);
+    } else if (AddSettledGroundPoints(sims) > 0) {
+      // Before the keyframes below are blended: a keyframe blended on the ground as it was
+      // before its own points arrived lands metres off and is re-blended at the end.
+      session_->SetGroundModel(ground_, {}, /*reblend=*/false);
     }
     if (final_pass) session_->set_reblend_threshold_px(kFinalReblendPx);
     std::vector<std::pair<int64_t, Rigid3d>> moved;
@@ -342,7 +344,6 @@ class Backend {
         // newest ground model, and only if its footprint moved.
         n = session_->SetGroundModel(ground_, moved);  // the session takes a snapshot
       } else {
-        session_->SetGroundModel(ground_, {}, /*reblend=*/false);
         for (const KeyframeReport& r : session_->UpdateKeyframes(moved)) {
           n += r.status == KeyframeReport::Status::kBlended ? 1 : 0;
         }
@@ -437,10 +438,11 @@ class Backend {
     ground_.AddPoints(points);
   }
 
-  // Adds the map points of settled keyframes not yet in the ground model.
-  void AddSettledGroundPoints(const std::map<int, Sim3d>& sims) {
+  // Adds the map points of settled keyframes not yet in the ground model; how many.
+  size_t AddSettledGroundPoints(const std::map<int, Sim3d>& sims) {
     const std::vector<Eigen::Vector3d> points = GroundPoints(sims, false);
     if (!points.empty()) ground_.AddPoints(points);
+    return points.size();
   }
 
   void StartSession(const std::map<int, Sim3d>& sims) {

@@ -369,7 +369,11 @@ int MosaicSession::SetGroundModel(const HeightGrid& ground, const std::vector<st
     const KeptKeyframe& kept = kept_.at(id);
     const double shift = MaxShiftPx(kept.blended_footprint, ortho_->FootprintSamples(kept.latest_pose, kFootprintSamples));
     if (shift < options_.reblend_threshold_px) continue;
-    VLOG(2) << "MosaicSession: keyframe " << id << " moved " << shift << " px under the new ground model";
+    VLOG(2) << "MosaicSession: keyframe " << id << " moved " << shift << " px under the new ground model"
+            << " (the pose alone: "
+            << MaxShiftPx(ortho_->FootprintSamples(kept.blended_pose, kFootprintSamples),
+                          ortho_->FootprintSamples(kept.latest_pose, kFootprintSamples))
+            << " px)";
     jobs.push_back({id, kept.latest_pose});
   }
   const int reblended = static_cast<int>(ReblendAll(jobs).size());
