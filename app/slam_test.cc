@@ -92,6 +92,33 @@ TEST_F(SlamOnSimulatedFlight, TracksTheWholeFlightWithinHalfAPercentOfAltitude) 
   EXPECT_GE(r.keyframes.size(), 10u);
 }
 
+TEST_F(SlamOnSimulatedFlight, FramesSeenWhileInitialisingAreTrackedOnceTheMapExists) {
+  const Result r = Run();
+  SCOPED_TRACE(r.stats.BriefReport());
+  EXPECT_GT(r.stats.frames_backfilled, 5);
+  EXPECT_LE(r.stats.frames - r.stats.frames_tracked, 2);
+  ASSERT_FALSE(r.keyframes.empty());
+  EXPECT_TRUE(std::is_sorted(r.frames.begin(), r.frames.end(),
+                             [](const auto& a, const auto& b) { return a.second.t_ns < b.second.t_ns; }));
+  const TrajectoryEval all = Score(r.frames, 0);
+  ASSERT_TRUE(all.ate_valid);
+  // The frames outside (here: between) the initial pair of keyframes exist only through the
+  // backfill: each within 0.5 % of the altitude of the truth after the flight's Sim3.
+  ASSERT_GE(r.keyframes.size(), 2u);
+  const TimestampNs kf0 = r.keyframes[0].second.t_ns, kf1 = r.keyframes[1].second.t_ns;
+  int early = 0;
+  for (const auto& [map_id, p] : r.frames) {
+    const bool backfilled = p.t_ns < kf0 || (p.t_ns > kf0 && p.t_ns < kf1);
+    if (!backfilled) continue;
+    const auto truth = std::find_if(truth_->begin(), truth_->end(), [&](const TimedPose& t) { return t.t_ns == p.t_ns; });
+    ASSERT_NE(truth, truth_->end());
+    const Eigen::Vector3d aligned = all.truth_from_estimate * p.world_from_cam.translation;
+    EXPECT_LT((aligned - truth->world_from_cam.translation).norm(), 0.5) << "frame at t " << p.t_ns;
+    ++early;
+  }
+  EXPECT_GT(early, 0);
+}
+
 TEST_F(SlamOnSimulatedFlight, DeterministicModeGivesTheSameKeyframes) {
   const Result a = Run(80);
   const Result b = Run(80);

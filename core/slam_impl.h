@@ -114,6 +114,10 @@ class Slam::Impl {
   // Tracking state (frame thread only).
   std::optional<WorkingFrame> init_ref_;
   int64_t frames_since_init_ref_ = 0;
+  // Frames seen while this map initialised (features only, oldest first), tracked against
+  // the map once it exists (BackfillInitFrames); at most kMaxInitBacklog, the newest kept.
+  std::vector<WorkingFrame> init_backlog_;
+  static constexpr size_t kMaxInitBacklog = 120;
   WorkingFrame last_frame_;
   bool have_last_ = false;
   Rigid3d velocity_;  // cam_from_world_now * world_from_cam_last
@@ -184,6 +188,12 @@ class Slam::Impl {
   bool NeedKeyframe(const WorkingFrame& frame, int inliers);
   void MakeKeyframe(const WorkingFrame& frame);
   void RecordFramePose(const WorkingFrame& frame);
+  // Initialisation: keeps a frame that did not make the map for BackfillInitFrames.
+  void KeepForBackfill(WorkingFrame frame);
+  // Tracks the backlog against the new map of keyframes kf0 and kf1 (nearest in time to kf0
+  // first, each predicted from the two known poses nearest to it in time); records the poses
+  // of those tracked and returns how many. The map itself is not changed.
+  int BackfillInitFrames(int64_t kf0, int64_t kf1);
 
   // Mapper.
   void MapperLoop();

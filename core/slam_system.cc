@@ -99,7 +99,9 @@ std::string SlamStats::BriefReport() const {
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(1);
-  s << "SLAM: " << frames_tracked << "/" << frames << " frames tracked, " << keyframes << " keyframes ("
+  s << "SLAM: " << frames_tracked << "/" << frames << " frames tracked";
+  if (frames_backfilled > 0) s << " (" << frames_backfilled << " after initialisation)";
+  s << ", " << keyframes << " keyframes ("
     << keyframes_culled << " culled), " << points << " points, " << maps << " map(s), "
     << relocalisations << " relocalisation(s); track " << median_track_ms << " ms/frame, mapping "
     << median_mapping_ms << " ms/keyframe (medians)";
@@ -207,6 +209,7 @@ TrackingState Slam::Impl::Track(const Frame& frame) {
         ++map_id_;
         state_ = TrackingState::kInitializing;
         init_ref_.reset();
+        init_backlog_.clear();
         have_last_ = false;
         frames_lost_in_a_row_ = 0;
       }
@@ -282,6 +285,8 @@ std::vector<std::pair<int, TimedPose>> Slam::FramePoses() const {
     // A culled reference keyframe keeps its last pose: still a good anchor.
     out.push_back({fp.map_id, TimedPose{fp.t, (fp.cam_from_ref * kf->cam_from_world).Inverse()}});
   }
+  // In time order (frames seen while initialising are tracked after the map exists).
+  std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.second.t_ns < b.second.t_ns; });
   return out;
 }
 

@@ -21,6 +21,7 @@ namespace orthofuse {
 void Slam::Impl::Initialize(WorkingFrame frame) {
   if (state_ == TrackingState::kNoImages) state_ = TrackingState::kInitializing;
   if (!init_ref_ || static_cast<int>(init_ref_->features.keypoints.size()) < options_.init_min_matches) {
+    if (init_ref_) KeepForBackfill(std::move(*init_ref_));
     init_ref_ = std::move(frame);
     frames_since_init_ref_ = 0;
     return;
@@ -30,6 +31,7 @@ void Slam::Impl::Initialize(WorkingFrame frame) {
       MatchInWindow(init_ref_->features, frame.features, options_.init_window_px, options_.match);
   if (static_cast<int>(matches.size()) < options_.init_min_matches) {
     VLOG(1) << "init: " << matches.size() << " matches, new reference frame";
+    KeepForBackfill(std::move(*init_ref_));
     init_ref_ = std::move(frame);
     frames_since_init_ref_ = 0;
     return;
@@ -47,8 +49,11 @@ void Slam::Impl::Initialize(WorkingFrame frame) {
     VLOG(1) << "init: frames " << init_ref_->index << " and " << frame.index << ", " << matches.size()
             << " matches, S_H " << result.score_h << ", S_F " << result.score_f << ": " << why_not;
     if (frames_since_init_ref_ > 90) {
+      KeepForBackfill(std::move(*init_ref_));
       init_ref_ = std::move(frame);
       frames_since_init_ref_ = 0;
+    } else {
+      KeepForBackfill(std::move(frame));
     }
     return;
   }
@@ -56,12 +61,92 @@ void Slam::Impl::Initialize(WorkingFrame frame) {
     state_ = TrackingState::kTracking;
     have_velocity_ = false;
     RecordFramePose(frame);
+    std::vector<int64_t> pair;
+    {
+      std::lock_guard<std::mutex> lock(map_.mutex());
+      pair = map_.KeyframesOfMap(map_id_);
+    }
+    const int backfilled = pair.size() >= 2 ? BackfillInitFrames(pair[0], pair[1]) : 0;
     last_frame_ = std::move(frame);
     have_last_ = true;
     init_ref_.reset();
+    init_backlog_.clear();
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.maps;
+    stats_.frames_tracked += backfilled;
+    stats_.frames_lost -= backfilled;
+    stats_.frames_backfilled += backfilled;
+  } else {
+    KeepForBackfill(std::move(frame));
   }
+}
+
+void Slam::Impl::KeepForBackfill(WorkingFrame frame) {
+  frame.image.release();  // only the features are needed; a keyframe it is not
+  init_backlog_.push_back(std::move(frame));
+  if (init_backlog_.size() > kMaxInitBacklog) init_backlog_.erase(init_backlog_.begin());
+}
+
+int Slam::Impl::BackfillInitFrames(int64_t kf0, int64_t kf1) {
+  if (init_backlog_.empty()) return 0;
+  // The map is the two initial keyframes: all of its points.
+  std::vector<PointCopy> points;
+  struct Known {
+    TimestampNs t;
+    Rigid3d cam_from_world;
+  };
+  std::vector<Known> known;
+  TimestampNs t0 = 0;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    std::unordered_set<int64_t> added;
+    for (int64_t id : {kf0, kf1}) {
+      const SlamKeyframe* kf = map_.keyframe(id);
+      if (kf == nullptr) return 0;
+      known.push_back({kf->t_ns, kf->cam_from_world});
+      for (int64_t pid : kf->point_ids) {
+        const MapPoint* mp = pid >= 0 ? map_.point(pid) : nullptr;
+        if (mp == nullptr || mp->bad || !added.insert(pid).second) continue;
+        points.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+      }
+    }
+    t0 = map_.keyframe(kf0)->t_ns;
+  }
+  std::vector<WorkingFrame*> order;
+  for (WorkingFrame& f : init_backlog_) order.push_back(&f);
+  auto distance = [t0](const WorkingFrame* f) { return std::abs(static_cast<double>(f->t_ns - t0)); };
+  std::stable_sort(order.begin(), order.end(),
+                   [&](const WorkingFrame* a, const WorkingFrame* b) { return distance(a) < distance(b); });
+  const int min_first = std::max(10, options_.min_tracked_inliers / 2);
+  int tracked = 0;
+  for (WorkingFrame* f : order) {
+    // The two known poses nearest in time: linear inter- or extrapolation (bounded) between them.
+    std::vector<const Known*> near;
+    for (const Known& k : known) near.push_back(&k);
+    std::partial_sort(near.begin(), near.begin() + 2, near.end(), [&](const Known* a, const Known* b) {
+      return std::abs(static_cast<double>(a->t - f->t_ns)) < std::abs(static_cast<double>(b->t - f->t_ns));
+    });
+    const Known& a = *near[0];
+    const Known& b = *near[1];
+    const double ratio = a.t == b.t ? 0.0
+                                    : std::clamp(static_cast<double>(f->t_ns - a.t) / static_cast<double>(b.t - a.t), -3.0, 4.0);
+    const Rigid3d predicted = Interpolate(a.cam_from_world, b.cam_from_world, ratio);
+    int inliers = MatchAndOptimise(f, points, options_.track_wide_radius_px, predicted, false);
+    if (inliers < min_first) inliers = MatchAndOptimise(f, points, options_.track_wide_radius_px, a.cam_from_world, false);
+    if (inliers >= min_first) {
+      inliers = MatchAndOptimise(f, points, options_.refine_radius_px, f->cam_from_world, true);
+    }
+    VLOG(2) << "frame " << f->index << ": tracked after initialisation, " << inliers << " inliers";
+    if (inliers < options_.min_tracked_inliers) continue;
+    RecordFramePose(*f);
+    known.push_back({f->t_ns, f->cam_from_world});
+    ++tracked;
+  }
+  if (tracked > 0) {
+    VLOG(1) << "init: " << tracked << " of the " << init_backlog_.size()
+            << " frames seen while initialising tracked against the new map";
+  }
+  return tracked;
 }
 
 bool Slam::Impl::CreateInitialMap(const WorkingFrame& ref, WorkingFrame* cur,
