@@ -4,11 +4,13 @@
 #include <ogr_spatialref.h>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "blender/gdal_env.h"
@@ -104,7 +106,8 @@ void WriteGeoTiff(const std::string& path, const cv::Mat& image, const RasterGri
     throw InputError(path, "image size does not match its raster grid");
   }
   std::vector<const char*> create_options;
-  if (options.deflate) create_options.insert(create_options.end(), {"COMPRESS=DEFLATE", "PREDICTOR=2"});
+  const std::string zlevel = "ZLEVEL=" + std::to_string(std::clamp(options.deflate_level, 1, 9));
+  if (options.deflate) create_options.insert(create_options.end(), {"COMPRESS=DEFLATE", "PREDICTOR=2", zlevel.c_str()});
   if (options.tiled) create_options.insert(create_options.end(), {"TILED=YES", "BLOCKXSIZE=256", "BLOCKYSIZE=256"});
   const bool alpha = image.channels() == 4;
   if (alpha) create_options.push_back("ALPHA=YES");

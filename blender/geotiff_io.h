@@ -24,6 +24,7 @@ struct RasterGrid {
 
 struct GeoTiffWriteOptions {
   bool deflate = true;  // DEFLATE compression with a horizontal predictor
+  int deflate_level = 6;  // GDAL's ZLEVEL, 1 (fastest) .. 9 (smallest)
   bool tiled = true;    // 256x256 internal tiles (good for big rasters, readable by all tools)
 };
 

@@ -116,6 +116,7 @@ void TileWriter::WriteTiles(const std::vector<std::pair<TileId, cv::Mat>>& tiles
   }
   GeoTiffWriteOptions write_options;
   write_options.deflate = options_.deflate;
+  write_options.deflate_level = options_.deflate_level;
   write_options.tiled = true;
   // Tile i is written by the thread that takes it from `next`; ok[i] says it was.
   std::atomic<size_t> next{0};

@@ -31,6 +31,11 @@ class TileWriter {
     // Level the VRT is built over; -1: the finest level that has any tile.
     int vrt_level = -1;
     bool deflate = true;  // DEFLATE + horizontal predictor inside the tile GeoTIFFs
+    // ZLEVEL of the tiles: 1, the fastest. The live tiles are rewritten at every update
+    // (620-760 writes per phantom3-village run); level 1 saved ~5 ms of CPU per tile against
+    // GDAL's default 6 and made them 6 % larger (docs/benchmarks.md, "Blender"). `orthofuse
+    // export` writes its COG at GDAL's default.
+    int deflate_level = 1;
   };
 
   // Creates <session>/tiles. Throws InputError naming the folder when it cannot be created
