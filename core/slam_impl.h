@@ -46,6 +46,10 @@ struct PointCopy {
   Eigen::Vector3d view_direction = Eigen::Vector3d::UnitZ();
 };
 
+// The copy of `mp` (the descriptor shares its row: copies are taken under the map's lock).
+inline PointCopy CopyOf(const MapPoint& mp) {
+  return {mp.id, mp.p_in_world, mp.descriptor, mp.min_distance, mp.max_distance, mp.view_direction};
+}
 
 // A thread that runs one job at a time for the caller, who waits for it: local BA's Ceres
 // solve. Ceres allocates ~30 000 small objects per solve (residual blocks, the block
@@ -84,6 +88,7 @@ inline int PredictLevel(double distance, double max_distance, const FrameFeature
 }  // namespace slam_internal
 
 using slam_internal::kNoPoint;
+using slam_internal::CopyOf;
 using slam_internal::PointCopy;
 using slam_internal::SolverThread;
 using slam_internal::PredictLevel;

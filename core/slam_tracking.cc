@@ -107,7 +107,7 @@ int Slam::Impl::BackfillInitFrames(int64_t kf0, int64_t kf1) {
       for (int64_t pid : kf->point_ids) {
         const MapPoint* mp = pid >= 0 ? map_.point(pid) : nullptr;
         if (mp == nullptr || mp->bad || !added.insert(pid).second) continue;
-        points.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+        points.push_back(CopyOf(*mp));
       }
     }
     t0 = map_.keyframe(kf0)->t_ns;
@@ -326,7 +326,7 @@ std::vector<PointCopy> Slam::Impl::LocalMapPoints(const WorkingFrame& frame, int
     if (!first[i]) continue;
     const MapPoint* mp = map_.point(ids[i]);
     if (mp == nullptr || mp->bad) continue;
-    out.push_back({ids[i], mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+    out.push_back(CopyOf(*mp));
   }
   return out;
 }
@@ -433,7 +433,7 @@ std::vector<PointCopy> Slam::Impl::LastFramePoints() {
     if (pid < 0 || !added.insert(pid).second) return;
     const MapPoint* mp = map_.point(pid);
     if (mp == nullptr || mp->bad) return;
-    out.push_back({pid, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+    out.push_back(CopyOf(*mp));
   };
   for (int64_t pid : last_frame_.point_ids) add(pid);
   const SlamKeyframe* kf = last_kf_ >= 0 ? map_.keyframe(last_kf_) : nullptr;
@@ -589,7 +589,7 @@ bool Slam::Impl::Relocalise(WorkingFrame* frame, const std::vector<int64_t>& can
       for (size_t k = 0; k < kf->point_ids.size(); ++k) {
         const MapPoint* mp = kf->point_ids[k] >= 0 ? map_.point(kf->point_ids[k]) : nullptr;
         if (mp == nullptr || mp->bad) continue;
-        points.push_back({mp->id, mp->p_in_world, mp->descriptor, mp->min_distance, mp->max_distance, mp->view_direction});
+        points.push_back(CopyOf(*mp));
         descriptors.push_back(kf->features.descriptors.row(static_cast<int>(k)));
       }
     }
