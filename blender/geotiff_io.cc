@@ -108,7 +108,9 @@ void WriteGeoTiff(const std::string& path, const cv::Mat& image, const RasterGri
   std::vector<const char*> create_options;
   const std::string zlevel = "ZLEVEL=" + std::to_string(std::clamp(options.deflate_level, 1, 9));
   if (options.deflate) create_options.insert(create_options.end(), {"COMPRESS=DEFLATE", "PREDICTOR=2", zlevel.c_str()});
-  if (options.tiled) create_options.insert(create_options.end(), {"TILED=YES", "BLOCKXSIZE=256", "BLOCKYSIZE=256"});
+  const std::string block_x = "BLOCKXSIZE=" + std::to_string(kGeoTiffBlockPx);
+  const std::string block_y = "BLOCKYSIZE=" + std::to_string(kGeoTiffBlockPx);
+  if (options.tiled) create_options.insert(create_options.end(), {"TILED=YES", block_x.c_str(), block_y.c_str()});
   const bool alpha = image.channels() == 4;
   if (alpha) create_options.push_back("ALPHA=YES");
   create_options.push_back("PHOTOMETRIC=RGB");

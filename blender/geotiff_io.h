@@ -22,6 +22,9 @@ struct RasterGrid {
   double RowToY(double row) const { return y_max_m - (row + 0.5) * gsd_m; }
 };
 
+// Edge of the internal tiles of a tiled GeoTIFF written here, pixels.
+constexpr int kGeoTiffBlockPx = 256;
+
 struct GeoTiffWriteOptions {
   bool deflate = true;  // DEFLATE compression with a horizontal predictor
   int deflate_level = 6;  // GDAL's ZLEVEL, 1 (fastest) .. 9 (smallest)

@@ -2,7 +2,6 @@
 
 #include <cpl_error.h>
 #include <gdal_priv.h>
-#include <gdal_utils.h>
 #include <glog/logging.h>
 #include <ogr_spatialref.h>
 
@@ -12,6 +11,7 @@
 #include <mutex>
 #include <thread>
 #include <filesystem>
+#include <fstream>
 #include <regex>
 #include <stdexcept>
 #include <system_error>
@@ -34,22 +34,6 @@ void CreateDirOrThrow(const std::string& dir) {
   }
 }
 
-// The options of GDALBuildVRT; freed on scope exit.
-struct BuildVrtOptions {
-  explicit BuildVrtOptions(std::vector<std::string> args) : args_(std::move(args)) {
-    std::vector<char*> argv;
-    for (std::string& a : args_) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    options = GDALBuildVRTOptionsNew(argv.data(), nullptr);
-  }
-  ~BuildVrtOptions() { GDALBuildVRTOptionsFree(options); }
-  BuildVrtOptions(const BuildVrtOptions&) = delete;
-  BuildVrtOptions& operator=(const BuildVrtOptions&) = delete;
-
-  std::vector<std::string> args_;
-  GDALBuildVRTOptions* options = nullptr;
-};
-
 }  // namespace
 
 TileWriter::TileWriter(const std::string& session_dir, int epsg, const TileGrid& grid)
@@ -63,6 +47,10 @@ TileWriter::TileWriter(const std::string& session_dir, int epsg, const TileGrid&
   if (srs.importFromEPSG(epsg) != OGRERR_NONE) {
     throw std::invalid_argument("TileWriter: unknown EPSG code " + std::to_string(epsg));
   }
+  char* wkt = nullptr;
+  srs.exportToWkt(&wkt);  // WKT1, as GDALBuildVRT writes it
+  srs_wkt_ = wkt != nullptr ? wkt : "";
+  CPLFree(wkt);
   CreateDirOrThrow(session_dir_ + "/tiles");
   ScanExistingTiles();
 }
@@ -153,27 +141,63 @@ int TileWriter::VrtLevel() const {
   return tiles_.empty() ? -1 : tiles_.begin()->level;  // sorted by level first
 }
 
+// The VRT is written here rather than by GDALBuildVRT: all tiles of a level share one grid,
+// so every source rectangle follows from the tile's (col, row), and no tile is opened.
+// GDALBuildVRT opens each tile, which on a 3 km x 3 km survey (14 000 tiles) took 14 s and
+// ~290 MB per rewrite (docs/benchmarks.md, "Survey memory"). The sources are what
+// GDALBuildVRT writes for RGBA tiles: ComplexSource with UseMaskBand, so a tile's colour under
+// alpha 0 reads as 0.
 void TileWriter::WriteVrtFile(const std::string& path, int level) const {
-  std::vector<std::string> names;
+  std::vector<TileId> level_tiles;
   for (const TileId& t : tiles_) {
-    if (t.level == level) names.push_back(TilePath(t));
+    if (t.level == level) level_tiles.push_back(t);
   }
-  std::vector<const char*> name_ptrs;
-  for (const std::string& n : names) name_ptrs.push_back(n.c_str());
-  // All tiles share one resolution and grid; the extent is their bounding box.
-  BuildVrtOptions options({"-resolution", "highest", "-a_srs", "EPSG:" + std::to_string(epsg_)});
-  int usage_error = 0;
-  CPLErrorReset();
-  GDALDatasetH ds = GDALBuildVRT(path.c_str(), static_cast<int>(name_ptrs.size()), nullptr,
-                                 name_ptrs.data(), options.options, &usage_error);
-  if (ds == nullptr) {
-    throw InputError(path, std::string("GDALBuildVRT failed: ") + CPLGetLastErrorMsg());
+  if (level_tiles.empty()) throw InputError(path, "no tile at level " + std::to_string(level));
+  int col_min = level_tiles.front().col, col_max = col_min;
+  int row_min = level_tiles.front().row, row_max = row_min;
+  for (const TileId& t : level_tiles) {
+    col_min = std::min(col_min, t.col);
+    col_max = std::max(col_max, t.col);
+    row_min = std::min(row_min, t.row);
+    row_max = std::max(row_max, t.row);
   }
-  GDALClose(ds);  // writes the XML
-  std::error_code ec;
-  if (CPLGetLastErrorType() >= CE_Failure || fs::file_size(path, ec) == 0 || ec) {
-    throw InputError(path, std::string("cannot write the VRT: ") + CPLGetLastErrorMsg());
+  const int px = grid_.tile_px();
+  // The top-left tile's raster gives the VRT's origin exactly as the tiles' geotransforms.
+  const RasterGrid top_left = grid_.TileRaster(TileId{level, col_min, row_max}, epsg_);
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) throw InputError(path, "cannot create the file");
+  char line[512];
+  std::snprintf(line, sizeof(line), "<VRTDataset rasterXSize=\"%d\" rasterYSize=\"%d\">\n",
+                (col_max - col_min + 1) * px, (row_max - row_min + 1) * px);
+  out << line << "  <SRS dataAxisToSRSAxisMapping=\"1,2\">" << srs_wkt_ << "</SRS>\n";
+  std::snprintf(line, sizeof(line), "  <GeoTransform>%.17g, %.17g, 0, %.17g, 0, %.17g</GeoTransform>\n",
+                top_left.x_min_m, top_left.gsd_m, top_left.y_max_m, -top_left.gsd_m);
+  out << line;
+  static const char* const kColour[] = {"Red", "Green", "Blue", "Alpha"};
+  const std::string level_dir = "tiles/L" + std::to_string(level) + "/";
+  for (int band = 1; band <= 4; ++band) {
+    out << "  <VRTRasterBand dataType=\"Byte\" band=\"" << band << "\">\n    <ColorInterp>"
+        << kColour[band - 1] << "</ColorInterp>\n";
+    for (const TileId& t : level_tiles) {
+      std::snprintf(line, sizeof(line),
+                    "    <ComplexSource>\n"
+                    "      <SourceFilename relativeToVRT=\"1\">%s%d_%d.tif</SourceFilename>\n"
+                    "      <SourceBand>%d</SourceBand>\n"
+                    "      <SourceProperties RasterXSize=\"%d\" RasterYSize=\"%d\" DataType=\"Byte\" "
+                    "BlockXSize=\"%d\" BlockYSize=\"%d\" />\n"
+                    "      <SrcRect xOff=\"0\" yOff=\"0\" xSize=\"%d\" ySize=\"%d\" />\n"
+                    "      <DstRect xOff=\"%d\" yOff=\"%d\" xSize=\"%d\" ySize=\"%d\" />\n"
+                    "      <UseMaskBand>true</UseMaskBand>\n"
+                    "    </ComplexSource>\n",
+                    level_dir.c_str(), t.col, t.row, band, px, px, kGeoTiffBlockPx, kGeoTiffBlockPx, px, px,
+                    (t.col - col_min) * px, (row_max - t.row) * px, px, px);
+      out << line;
+    }
+    out << "  </VRTRasterBand>\n";
   }
+  out << "</VRTDataset>\n";
+  out.close();
+  if (!out) throw InputError(path, "cannot write the VRT (disk full?)");
 }
 
 bool TileWriter::UpdateVrt() {
@@ -184,9 +208,9 @@ bool TileWriter::UpdateVrt() {
   const std::string tmp = vrt + ".tmp";
   try {
     WriteVrtFile(tmp, level);
-  } catch (const InputError&) {
+  } catch (const InputError& e) {
     std::remove(tmp.c_str());
-    throw InputError(vrt, std::string("cannot write it: ") + CPLGetLastErrorMsg());
+    throw InputError(vrt, std::string("cannot write it: ") + e.what());
   }
   if (std::rename(tmp.c_str(), vrt.c_str()) != 0) {
     std::remove(tmp.c_str());

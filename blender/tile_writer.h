@@ -53,11 +53,12 @@ class TileWriter {
   // after the others, naming its file.
   void WriteTiles(const std::vector<std::pair<TileId, cv::Mat>>& tiles, int threads = 2);
 
-  // Rewrites mosaic.vrt (GDALBuildVRT over the VrtLevel() tiles, RGBA, extent = their
-  // bounding box, missing tiles read as alpha 0) when a tile was added since the last call;
-  // a rewrite of an existing tile does not change the VRT. Through the VRT, uncovered pixels
-  // (alpha 0) read as colour 0. Opens every tile of the level: O(tiles) per call, so call it
-  // once per batch. Returns true when it wrote. Throws InputError naming the VRT on failure.
+  // Rewrites mosaic.vrt (the VrtLevel() tiles, RGBA, extent = their bounding box, missing
+  // tiles read as alpha 0) when a tile was added since the last call; a rewrite of an
+  // existing tile does not change the VRT. Through the VRT, uncovered pixels (alpha 0) read
+  // as colour 0. The XML is written from the tile grid without opening any tile: O(tiles)
+  // text per call (~1.6 KB per tile), so call it once per batch. Returns true when it wrote.
+  // Throws InputError naming the VRT on failure.
   bool UpdateVrt();
 
   // The level UpdateVrt uses (Options::vrt_level, or the finest level written); -1 when no
@@ -81,6 +82,7 @@ class TileWriter {
 
   std::string session_dir_;
   int epsg_;
+  std::string srs_wkt_;  // the EPSG code's CRS as WKT1, for the VRT
   TileGrid grid_;
   Options options_;
   std::set<TileId> tiles_;
