@@ -119,6 +119,26 @@ TEST_F(SlamOnSimulatedFlight, FramesSeenWhileInitialisingAreTrackedOnceTheMapExi
   EXPECT_GT(early, 0);
 }
 
+TEST_F(SlamOnSimulatedFlight, TheMapGrowsBackOverTheFramesBeforeItsFirstKeyframe) {
+  // A narrow initialisation window (40 px instead of 150) loses its reference frame's
+  // matches before the parallax suffices, so the map starts a few frames into the flight.
+  // The frames before its first keyframe are then tracked backwards from it, with keyframes
+  // of their own, and get poses as accurate as the rest.
+  SlamOptions options;
+  options.init_window_px = 40;
+  options.init.min_parallax_deg = 4;
+  const Result r = Run(120, -1, -1, options);
+  SCOPED_TRACE(r.stats.BriefReport());
+  EXPECT_EQ(r.stats.maps, 1);
+  EXPECT_EQ(r.stats.frames_tracked, r.stats.frames);
+  EXPECT_GE(r.stats.frames_tracked_backwards, 5);
+  ASSERT_FALSE(r.frames.empty());
+  EXPECT_EQ(r.frames.front().second.t_ns, truth_->front().t_ns);  // the first frame has a pose
+  const TrajectoryEval all = Score(r.frames, 0);
+  ASSERT_TRUE(all.ate_valid);
+  EXPECT_LT(all.ate_rmse_m, 0.5);
+}
+
 TEST_F(SlamOnSimulatedFlight, DeterministicModeGivesTheSameKeyframes) {
   const Result a = Run(80);
   const Result b = Run(80);

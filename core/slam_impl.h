@@ -119,10 +119,13 @@ class Slam::Impl {
   // Tracking state (frame thread only).
   std::optional<WorkingFrame> init_ref_;
   int64_t frames_since_init_ref_ = 0;
-  // Frames seen while this map initialised (features only, oldest first), tracked against
-  // the map once it exists (BackfillInitFrames); at most kMaxInitBacklog, the newest kept.
+  // Frames seen while this map initialised (oldest first), tracked against the map once it
+  // exists (BackfillInitFrames); at most kMaxInitBacklog, the newest kept, of which the
+  // newest kMaxInitBacklogImages keep their image (to become keyframes), the others only
+  // their features.
   std::vector<WorkingFrame> init_backlog_;
   static constexpr size_t kMaxInitBacklog = 120;
+  static constexpr size_t kMaxInitBacklogImages = 40;
   WorkingFrame last_frame_;
   bool have_last_ = false;
   Rigid3d velocity_;  // cam_from_world_now * world_from_cam_last
@@ -195,10 +198,20 @@ class Slam::Impl {
   void RecordFramePose(const WorkingFrame& frame);
   // Initialisation: keeps a frame that did not make the map for BackfillInitFrames.
   void KeepForBackfill(WorkingFrame frame);
-  // Tracks the backlog against the new map of keyframes kf0 and kf1 (nearest in time to kf0
-  // first, each predicted from the two known poses nearest to it in time); records the poses
-  // of those tracked and returns how many. The map itself is not changed.
-  int BackfillInitFrames(int64_t kf0, int64_t kf1);
+  // Once the map of the initial keyframes kf0 (frame `ref`) and kf1 (frame `cur`) exists:
+  // records kf0's frame pose, tracks the backlog frames between the two
+  // (TrackBetweenInitKeyframes) and those before kf0 (TrackBackwards), and returns how many
+  // frames got a pose. Leaves the tracking state (last frame, velocity, reference keyframe)
+  // at the backward run's end: the caller resets it to `cur`.
+  int BackfillInitFrames(int64_t kf0, int64_t kf1, const WorkingFrame& ref, const WorkingFrame& cur);
+  // Each frame against the two keyframes' points (nearest in time to kf0 first, predicted from
+  // the two known poses nearest to it in time); the map is not changed.
+  int TrackBetweenInitKeyframes(int64_t kf0, int64_t kf1, const std::vector<WorkingFrame*>& frames);
+  // TrackFrame over the frames from `first` (kf0's frame) away from `cur`, nearest first,
+  // with the motion model and keyframes as on live video: the map grows back over them.
+  // Stops after lost_frames_before_new_map frames in a row fail.
+  int TrackBackwards(int64_t kf0, WorkingFrame first, const WorkingFrame& cur,
+                     const std::vector<WorkingFrame*>& frames);
 
   // Mapper.
   void MapperLoop();

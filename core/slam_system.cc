@@ -100,7 +100,11 @@ std::string SlamStats::BriefReport() const {
   s.setf(std::ios::fixed);
   s.precision(1);
   s << "SLAM: " << frames_tracked << "/" << frames << " frames tracked";
-  if (frames_backfilled > 0) s << " (" << frames_backfilled << " after initialisation)";
+  if (frames_backfilled > 0) {
+    s << " (" << frames_backfilled << " after initialisation";
+    if (frames_tracked_backwards > 0) s << ", " << frames_tracked_backwards << " of them backwards";
+    s << ")";
+  }
   s << ", " << keyframes << " keyframes ("
     << keyframes_culled << " culled), " << points << " points, " << maps << " map(s), "
     << relocalisations << " relocalisation(s); track " << median_track_ms << " ms/frame, mapping "

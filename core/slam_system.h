@@ -94,6 +94,7 @@ struct SlamStats {
   int64_t frames_tracked = 0;
   int64_t frames_lost = 0;          // frames that were not tracked (including initialising)
   int64_t frames_backfilled = 0;    // of frames_tracked: seen while initialising, tracked once the map existed
+  int64_t frames_tracked_backwards = 0;  // of frames_backfilled: before the first keyframe, tracked back from it
   int64_t relocalisations = 0;
   int64_t maps = 0;                 // maps started (1 + resets after losses)
   int64_t keyframes = 0;            // made

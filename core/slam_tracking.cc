@@ -66,9 +66,15 @@ void Slam::Impl::Initialize(WorkingFrame frame) {
       std::lock_guard<std::mutex> lock(map_.mutex());
       pair = map_.KeyframesOfMap(map_id_);
     }
-    const int backfilled = pair.size() >= 2 ? BackfillInitFrames(pair[0], pair[1]) : 0;
+    const int backfilled = pair.size() >= 2 ? BackfillInitFrames(pair[0], pair[1], *init_ref_, frame) : 0;
+    // Forward from the second initial keyframe (the backfill moved the tracking state).
     last_frame_ = std::move(frame);
     have_last_ = true;
+    have_velocity_ = false;
+    if (pair.size() >= 2) {
+      ref_kf_ = last_kf_ = pair[1];
+      last_kf_t_ = last_frame_.t_ns;
+    }
     init_ref_.reset();
     init_backlog_.clear();
     std::lock_guard<std::mutex> lock(stats_mutex_);
@@ -82,13 +88,47 @@ void Slam::Impl::Initialize(WorkingFrame frame) {
 }
 
 void Slam::Impl::KeepForBackfill(WorkingFrame frame) {
-  frame.image.release();  // only the features are needed; a keyframe it is not
   init_backlog_.push_back(std::move(frame));
   if (init_backlog_.size() > kMaxInitBacklog) init_backlog_.erase(init_backlog_.begin());
+  // The newest frames keep their image, so that they can become keyframes when the map is
+  // extended back over them; the older ones keep only their features.
+  if (init_backlog_.size() > kMaxInitBacklogImages) {
+    init_backlog_[init_backlog_.size() - 1 - kMaxInitBacklogImages].image.release();
+  }
 }
 
-int Slam::Impl::BackfillInitFrames(int64_t kf0, int64_t kf1) {
-  if (init_backlog_.empty()) return 0;
+int Slam::Impl::BackfillInitFrames(int64_t kf0, int64_t kf1, const WorkingFrame& ref, const WorkingFrame& cur) {
+  // kf0's own frame: a keyframe, but seen (and counted lost) while the map did not exist.
+  WorkingFrame first = ref;
+  {
+    std::lock_guard<std::mutex> lock(map_.mutex());
+    const SlamKeyframe* kf = map_.keyframe(kf0);
+    if (kf == nullptr || map_.keyframe(kf1) == nullptr) return 0;
+    first.cam_from_world = kf->cam_from_world;
+    first.point_ids = kf->point_ids;
+  }
+  RecordFramePose(first);
+  int tracked = 1;
+  if (init_backlog_.empty()) return tracked;
+  // Frames between the two initial keyframes are interpolated between them; those before
+  // the first are tracked backwards from it.
+  const TimestampNs t_lo = std::min(ref.t_ns, cur.t_ns), t_hi = std::max(ref.t_ns, cur.t_ns);
+  std::vector<WorkingFrame*> between, before;
+  for (WorkingFrame& f : init_backlog_) (f.t_ns > t_lo && f.t_ns < t_hi ? between : before).push_back(&f);
+  tracked += TrackBetweenInitKeyframes(kf0, kf1, between);
+  const int backwards = TrackBackwards(kf0, std::move(first), cur, before);
+  tracked += backwards;
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    stats_.frames_tracked_backwards += backwards;
+  }
+  VLOG(1) << "init: " << tracked - 1 << " of the " << init_backlog_.size()
+          << " frames seen while initialising tracked against the new map";
+  return tracked;
+}
+
+int Slam::Impl::TrackBetweenInitKeyframes(int64_t kf0, int64_t kf1, const std::vector<WorkingFrame*>& frames) {
+  if (frames.empty()) return 0;
   // The map is the two initial keyframes: all of its points.
   std::vector<PointCopy> points;
   struct Known {
@@ -112,8 +152,7 @@ int Slam::Impl::BackfillInitFrames(int64_t kf0, int64_t kf1) {
     }
     t0 = map_.keyframe(kf0)->t_ns;
   }
-  std::vector<WorkingFrame*> order;
-  for (WorkingFrame& f : init_backlog_) order.push_back(&f);
+  std::vector<WorkingFrame*> order = frames;
   auto distance = [t0](const WorkingFrame* f) { return std::abs(static_cast<double>(f->t_ns - t0)); };
   std::stable_sort(order.begin(), order.end(),
                    [&](const WorkingFrame* a, const WorkingFrame* b) { return distance(a) < distance(b); });
@@ -136,15 +175,51 @@ int Slam::Impl::BackfillInitFrames(int64_t kf0, int64_t kf1) {
     if (inliers >= min_first) {
       inliers = MatchAndOptimise(f, points, options_.refine_radius_px, f->cam_from_world, true);
     }
-    VLOG(2) << "frame " << f->index << ": tracked after initialisation, " << inliers << " inliers";
+    VLOG(2) << "frame " << f->index << ": tracked between the initial keyframes, " << inliers << " inliers";
     if (inliers < options_.min_tracked_inliers) continue;
     RecordFramePose(*f);
     known.push_back({f->t_ns, f->cam_from_world});
     ++tracked;
   }
-  if (tracked > 0) {
-    VLOG(1) << "init: " << tracked << " of the " << init_backlog_.size()
-            << " frames seen while initialising tracked against the new map";
+  return tracked;
+}
+
+int Slam::Impl::TrackBackwards(int64_t kf0, WorkingFrame first, const WorkingFrame& cur,
+                               const std::vector<WorkingFrame*>& frames) {
+  if (frames.empty()) return 0;
+  std::vector<WorkingFrame*> order = frames;
+  const TimestampNs t0 = first.t_ns;
+  auto distance = [t0](const WorkingFrame* f) { return std::abs(static_cast<double>(f->t_ns - t0)); };
+  std::stable_sort(order.begin(), order.end(),
+                   [&](const WorkingFrame* a, const WorkingFrame* b) { return distance(a) < distance(b); });
+  // The tracker runs as on live video, from kf0 away from kf1: the motion from the second
+  // initial keyframe to the first, per frame, predicts the next; keyframes are made (and
+  // mapped) as usual, so the map grows back over the frames it missed.
+  const int64_t apart = std::max<int64_t>(1, std::abs(first.index - cur.index));
+  velocity_ = Interpolate(Rigid3d::Identity(), first.cam_from_world * cur.cam_from_world.Inverse(),
+                          1.0 / static_cast<double>(apart));
+  velocity_dt_ns_ = (first.t_ns - cur.t_ns) / apart;
+  have_velocity_ = true;
+  last_frame_ = std::move(first);
+  have_last_ = true;
+  ref_kf_ = last_kf_ = kf0;
+  last_kf_t_ = last_frame_.t_ns;
+  int tracked = 0, lost_in_a_row = 0;
+  for (WorkingFrame* f : order) {
+    if (TrackFrame(f)) {
+      velocity_ = f->cam_from_world * last_frame_.cam_from_world.Inverse();
+      velocity_dt_ns_ = f->t_ns - last_frame_.t_ns;
+      have_velocity_ = true;
+      RecordFramePose(*f);
+      VLOG(2) << "frame " << f->index << ": tracked backwards from the initial keyframes";
+      last_frame_ = std::move(*f);
+      lost_in_a_row = 0;
+      ++tracked;
+    } else {
+      VLOG(1) << "frame " << f->index << ": not tracked backwards from the initial keyframes";
+      have_velocity_ = false;
+      if (++lost_in_a_row >= options_.lost_frames_before_new_map) break;
+    }
   }
   return tracked;
 }
@@ -542,7 +617,8 @@ bool Slam::Impl::TrackFrame(WorkingFrame* frame) {
       }
     }
   }
-  if (need_keyframe) MakeKeyframe(*frame);
+  // A frame kept from before the map existed may have no image left (KeepForBackfill).
+  if (need_keyframe && !frame->image.empty()) MakeKeyframe(*frame);
   return true;
 }
 
