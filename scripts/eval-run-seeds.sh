@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# `orthofuse run` end to end on the default simulated flight with several random seeds: the
+# scenario's `seed` drives the GPS noise, its bias walk, the dropouts and outliers and the
+# attitude jitter (not the ground texture), so each seed is another flight of the same plan
+# with other GPS errors. One flight says little about an RMS target: this gives the spread.
+# For each seed: OUT/seed<S>/flight (`orthofuse simulate --set seed=S` plus SETS), `orthofuse
+# run` (--stride STRIDE) and `orthofuse eval`; the GPS log's own error averaged over the
+# flight (what no averaging of GPS fixes can remove); one table and the RMS over the seeds.
+#
+#   scripts/eval-run-seeds.sh OUT [SEEDS]          (SEEDS default "1 2 3 4 5")
+#   STRIDE=3 SETS="gps.bias_walk_m=0" ORTHOFUSE_BIN=path/to/orthofuse scripts/eval-run-seeds.sh /tmp/seeds
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+BIN="${ORTHOFUSE_BIN:-$ROOT/build/app/orthofuse}"
+OUT="${1:?usage: eval-run-seeds.sh OUT [SEEDS]}"
+SEEDS="${2:-1 2 3 4 5}"
+STRIDE="${STRIDE:-3}"
+SETS="${SETS:-}"
+
+mkdir -p "$OUT"
+table="$OUT/seeds.md"
+echo "| seed | t_vg error | GPS mean error (east, north) | keyframes abs RMSE | mosaic abs shift (east, north) | mosaic local RMSE | wall |" > "$table"
+echo "|---|---|---|---|---|---|---|" >> "$table"
+shifts=()
+for seed in $SEEDS; do
+  dir="$OUT/seed$seed"
+  rm -rf "$dir" && mkdir -p "$dir"
+  set_args=(--set "seed=$seed")
+  for s in $SETS; do set_args+=(--set "$s"); done
+  echo "== seed $seed"
+  "$BIN" simulate --out "$dir/flight" "${set_args[@]}" > "$dir/simulate.log" 2>&1
+  start=$(date +%s)
+  "$BIN" run "$dir/flight" --out "$dir/result" --stride "$STRIDE" --force > "$dir/run.log" 2>&1 || true
+  wall=$(( $(date +%s) - start ))
+  "$BIN" eval --truth "$dir/flight" --result "$dir/result" > "$dir/eval.log" 2>&1 || true
+  tail -2 "$dir/run.log"
+  # The GPS log against the truth at t_v = t_g - t_vg (nearest frame), over the video's span.
+  gps_err=$(python3 - "$dir/flight" <<'EOF'
+import bisect, csv, math, re, sys
+d = sys.argv[1]
+t_vg = float(re.search(r"t_vg_flight_clock_s:\s*([-0-9.eE+]+)", open(d + "/truth/scenario.yaml").read()).group(1))
+truth = list(csv.DictReader(open(d + "/truth/poses.csv")))
+tt = [float(r["time"]) for r in truth]
+lat0 = math.radians(float(truth[0]["lat"]))
+de, dn = [], []
+for r in csv.DictReader(open(d + "/gps.csv")):
+    t = float(r["time"]) - t_vg
+    if t < tt[0] or t > tt[-1]:
+        continue
+    i = min(bisect.bisect_left(tt, t), len(tt) - 1)
+    if i > 0 and abs(tt[i - 1] - t) < abs(tt[i] - t):
+        i -= 1
+    T = truth[i]
+    dn.append(math.radians(float(r["lat"]) - float(T["lat"])) * 6378137.0)
+    de.append(math.radians(float(r["lon"]) - float(T["lon"])) * 6378137.0 * math.cos(lat0))
+if de:
+    e, n = sum(de) / len(de), sum(dn) / len(dn)
+    print("%.3f m (%+.3f, %+.3f)" % (math.hypot(e, n), e, n))
+else:
+    print("-")
+EOF
+)
+  err=$(awk '/time offset/ {print $(NF - 1)}' "$dir/eval.log")
+  kf=$(awk '/abs error/ {print $4}' "$dir/eval.log")
+  shift_m=$(awk '/abs shift/ {print $3}' "$dir/eval.log")
+  shift_en=$(awk '/abs shift/ {gsub(/[(;]/, ""); print $6 ", " $9}' "$dir/eval.log")
+  local_m=$(awk '/^  local/ {print $3}' "$dir/eval.log")
+  [[ -n "$shift_m" ]] && shifts+=("$shift_m")
+  echo "| $seed | ${err:-–} s | $gps_err | ${kf:-–} m | ${shift_m:-–} m (${shift_en}) | ${local_m:-–} m | ${wall} s |" >> "$table"
+done
+if (( ${#shifts[@]} > 0 )); then
+  rms=$(printf '%s\n' "${shifts[@]}" | awk '{s += $1 * $1; n++} END {printf "%.3f", sqrt(s / n)}')
+  echo "" >> "$table"
+  echo "Mosaic abs shift, RMS over the ${#shifts[@]} seeds: $rms m." >> "$table"
+fi
+echo
+cat "$table"
