@@ -190,6 +190,7 @@ void WriteMosaicJson(const MosaicEval& m, JsonWriter* j) {
   j->Num("local_max_px", m.local_max_px);
   j->Num("local_rmse_m", m.local_rmse_m);
   j->Num("local_max_m", m.local_max_m);
+  j->Num("abs_rmse_m", m.abs_rmse_m);
   j->Num("psnr_db", m.psnr_db);
   j->Num("ssim_index", m.ssim);
   j->Num("seam_score_ratio", m.seam_score);
@@ -304,6 +305,7 @@ void PrintSummary(const EvalInputs& in, const std::optional<MosaicEval>& m,
                 m->abs_shift_east_m, m->abs_shift_north_m, std::hypot(m->abs_shift_px.x, m->abs_shift_px.y));
     std::printf("  local       rmse %.3f m (%.2f px), max %.3f m over %d/%zu patches\n", m->local_rmse_m,
                 m->local_rmse_px, m->local_max_m, m->patches_valid, m->patches.size());
+    std::printf("  abs rmse    %.3f m over the same patches (global + local shift)\n", m->abs_rmse_m);
     std::printf("  photometry  PSNR %.2f dB, SSIM %.4f, seam score %.2f (1 = seamless)\n", m->psnr_db,
                 m->ssim, m->seam_score);
   } else {

@@ -75,6 +75,10 @@ struct MosaicEval {
   double local_max_px = 0.0;
   double local_rmse_m = 0.0;
   double local_max_m = 0.0;
+  // Absolute georeferencing error over the mosaic: sqrt(mean |global + local shift|^2) over
+  // the valid patches (abs_shift_* alone is the shift of a central crop).
+  double abs_rmse_px = 0.0;
+  double abs_rmse_m = 0.0;
 
   // Photometric agreement of the luminance on covered pixels after removing the global shift.
   double psnr_db = 0.0;  // 10 log10(255^2 / MSE), capped at kMaxPsnrDb (identical images)

@@ -208,16 +208,22 @@ void MeasureLocalShifts(const cv::Mat& truth_y, const cv::Mat& aligned_y, const 
       ps.valid = ps.response >= o.min_patch_response && std::hypot(d.x, d.y) <= p / 4.0;
     }
   });
-  double sum_sq = 0.0;
+  double sum_sq = 0.0, abs_sum_sq = 0.0;
   for (const PatchShift& ps : e->patches) {
     if (!ps.valid) continue;
     const double n = std::hypot(ps.shift_px.x, ps.shift_px.y);
     sum_sq += n * n;
+    const cv::Point2d a = e->abs_shift_px + ps.shift_px;
+    abs_sum_sq += a.x * a.x + a.y * a.y;
     e->local_max_px = std::max(e->local_max_px, n);
     ++e->patches_valid;
   }
-  if (e->patches_valid > 0) e->local_rmse_px = std::sqrt(sum_sq / e->patches_valid);
+  if (e->patches_valid > 0) {
+    e->local_rmse_px = std::sqrt(sum_sq / e->patches_valid);
+    e->abs_rmse_px = std::sqrt(abs_sum_sq / e->patches_valid);
+  }
   e->local_rmse_m = e->local_rmse_px * e->gsd_m;
+  e->abs_rmse_m = e->abs_rmse_px * e->gsd_m;
   e->local_max_m = e->local_max_px * e->gsd_m;
 }
 

@@ -112,6 +112,7 @@ TEST_F(RasterEvalTest, KnownGeoreferenceShiftIsMeasuredInMetres) {
   EXPECT_NEAR(e.abs_shift_px.y, -9.0, 0.1);
   EXPECT_NEAR(e.coverage_fraction, (1.0 - 12.0 / 1024) * (1.0 - 9.0 / 768), 0.005);
   EXPECT_LT(e.local_rmse_px, 0.1);  // a pure shift has no local distortion
+  EXPECT_NEAR(e.abs_rmse_m, 1.50, 0.05);  // every patch is off by the shift
   EXPECT_GT(e.psnr_db, 40.0);       // aligned back, only interpolation differs
   EXPECT_GT(e.ssim, 0.99);
 }
@@ -145,6 +146,7 @@ TEST_F(RasterEvalTest, LocalDistortionShowsOnlyInTheWarpedQuadrant) {
   EXPECT_GT(e.local_rmse_px, 1.0);
   EXPECT_NEAR(e.local_max_px, 3.0, 0.2);
   EXPECT_NEAR(e.local_rmse_m, e.local_rmse_px * 0.1, 1e-9);
+  EXPECT_NEAR(e.abs_rmse_px, e.local_rmse_px, 0.05);  // no global shift: absolute = local
 }
 
 TEST_F(RasterEvalTest, SeamScoreIsOneWhenSeamlessAndHighWithTileSteps) {

@@ -5,7 +5,8 @@
 # with other GPS errors. One flight says little about an RMS target: this gives the spread.
 # For each seed: OUT/seed<S>/flight (`orthofuse simulate --set seed=S` plus SETS), `orthofuse
 # run` (--stride STRIDE) and `orthofuse eval`; the GPS log's own error averaged over the
-# flight (what no averaging of GPS fixes can remove); one table and the RMS over the seeds.
+# flight (what no averaging of GPS fixes can remove); one table and the RMS over the seeds
+# of the mosaic's central-crop shift and of its absolute RMSE over every patch.
 #
 #   scripts/eval-run-seeds.sh OUT [SEEDS]          (SEEDS default "1 2 3 4 5")
 #   STRIDE=3 SETS="gps.bias_walk_m=0" ORTHOFUSE_BIN=path/to/orthofuse scripts/eval-run-seeds.sh /tmp/seeds
@@ -20,9 +21,10 @@ SETS="${SETS:-}"
 
 mkdir -p "$OUT"
 table="$OUT/seeds.md"
-echo "| seed | t_vg error | GPS mean error (east, north) | keyframes abs RMSE | mosaic abs shift (east, north) | mosaic local RMSE | wall |" > "$table"
-echo "|---|---|---|---|---|---|---|" >> "$table"
+echo "| seed | t_vg error | GPS mean error (east, north) | keyframes abs RMSE | mosaic abs shift (east, north) | mosaic local RMSE | mosaic abs RMSE | wall |" > "$table"
+echo "|---|---|---|---|---|---|---|---|" >> "$table"
 shifts=()
+abs_rmses=()
 for seed in $SEEDS; do
   dir="$OUT/seed$seed"
   rm -rf "$dir" && mkdir -p "$dir"
@@ -66,13 +68,19 @@ EOF
   shift_m=$(awk '/abs shift/ {print $3}' "$dir/eval.log")
   shift_en=$(awk '/abs shift/ {gsub(/[(;]/, ""); print $6 ", " $9}' "$dir/eval.log")
   local_m=$(awk '/^  local/ {print $3}' "$dir/eval.log")
+  abs_m=$(awk '/^  abs rmse/ {print $3}' "$dir/eval.log")
   [[ -n "$shift_m" ]] && shifts+=("$shift_m")
-  echo "| $seed | ${err:-–} s | $gps_err | ${kf:-–} m | ${shift_m:-–} m (${shift_en}) | ${local_m:-–} m | ${wall} s |" >> "$table"
+  [[ -n "$abs_m" ]] && abs_rmses+=("$abs_m")
+  echo "| $seed | ${err:-–} s | $gps_err | ${kf:-–} m | ${shift_m:-–} m (${shift_en}) | ${local_m:-–} m | ${abs_m:-–} m | ${wall} s |" >> "$table"
 done
 if (( ${#shifts[@]} > 0 )); then
   rms=$(printf '%s\n' "${shifts[@]}" | awk '{s += $1 * $1; n++} END {printf "%.3f", sqrt(s / n)}')
   echo "" >> "$table"
-  echo "Mosaic abs shift, RMS over the ${#shifts[@]} seeds: $rms m." >> "$table"
+  echo "Mosaic abs shift (central crop), RMS over the ${#shifts[@]} seeds: $rms m." >> "$table"
+fi
+if (( ${#abs_rmses[@]} > 0 )); then
+  rms=$(printf '%s\n' "${abs_rmses[@]}" | awk '{s += $1 * $1; n++} END {printf "%.3f", sqrt(s / n)}')
+  echo "Mosaic abs RMSE (every patch), RMS over the ${#abs_rmses[@]} seeds: $rms m." >> "$table"
 fi
 echo
 cat "$table"
