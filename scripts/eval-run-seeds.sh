@@ -10,6 +10,7 @@
 #
 #   scripts/eval-run-seeds.sh OUT [SEEDS]          (SEEDS default "1 2 3 4 5")
 #   STRIDE=3 SETS="gps.bias_walk_m=0" ORTHOFUSE_BIN=path/to/orthofuse scripts/eval-run-seeds.sh /tmp/seeds
+#   REUSE=1 scripts/eval-run-seeds.sh /tmp/seeds   # evaluate the flights and results already there
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -27,14 +28,19 @@ shifts=()
 abs_rmses=()
 for seed in $SEEDS; do
   dir="$OUT/seed$seed"
-  rm -rf "$dir" && mkdir -p "$dir"
-  set_args=(--set "seed=$seed")
-  for s in $SETS; do set_args+=(--set "$s"); done
   echo "== seed $seed"
-  "$BIN" simulate --out "$dir/flight" "${set_args[@]}" > "$dir/simulate.log" 2>&1
-  start=$(date +%s)
-  "$BIN" run "$dir/flight" --out "$dir/result" --stride "$STRIDE" --force > "$dir/run.log" 2>&1 || true
-  wall=$(( $(date +%s) - start ))
+  wall="–"
+  if [[ "${REUSE:-0}" == 1 && -d "$dir/result" ]]; then
+    echo "(reusing $dir)"
+  else
+    rm -rf "$dir" && mkdir -p "$dir"
+    set_args=(--set "seed=$seed")
+    for s in $SETS; do set_args+=(--set "$s"); done
+    "$BIN" simulate --out "$dir/flight" "${set_args[@]}" > "$dir/simulate.log" 2>&1
+    start=$(date +%s)
+    "$BIN" run "$dir/flight" --out "$dir/result" --stride "$STRIDE" --force > "$dir/run.log" 2>&1 || true
+    wall=$(( $(date +%s) - start ))
+  fi
   "$BIN" eval --truth "$dir/flight" --result "$dir/result" > "$dir/eval.log" 2>&1 || true
   tail -2 "$dir/run.log"
   # The GPS log against the truth at t_v = t_g - t_vg (nearest frame), over the video's span.
