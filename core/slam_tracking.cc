@@ -97,6 +97,16 @@ void Slam::Impl::KeepForBackfill(WorkingFrame frame) {
   }
 }
 
+namespace {
+// `frames` ordered by their distance in time from t0, nearest first (ties keep their order).
+std::vector<WorkingFrame*> NearestInTimeFirst(std::vector<WorkingFrame*> frames, TimestampNs t0) {
+  auto distance = [t0](const WorkingFrame* f) { return std::abs(static_cast<double>(f->t_ns - t0)); };
+  std::stable_sort(frames.begin(), frames.end(),
+                   [&](const WorkingFrame* a, const WorkingFrame* b) { return distance(a) < distance(b); });
+  return frames;
+}
+}  // namespace
+
 int Slam::Impl::BackfillInitFrames(int64_t kf0, int64_t kf1, const WorkingFrame& ref, const WorkingFrame& cur) {
   // kf0's own frame: a keyframe, but seen (and counted lost) while the map did not exist.
   WorkingFrame first = ref;
@@ -152,10 +162,7 @@ int Slam::Impl::TrackBetweenInitKeyframes(int64_t kf0, int64_t kf1, const std::v
     }
     t0 = map_.keyframe(kf0)->t_ns;
   }
-  std::vector<WorkingFrame*> order = frames;
-  auto distance = [t0](const WorkingFrame* f) { return std::abs(static_cast<double>(f->t_ns - t0)); };
-  std::stable_sort(order.begin(), order.end(),
-                   [&](const WorkingFrame* a, const WorkingFrame* b) { return distance(a) < distance(b); });
+  const std::vector<WorkingFrame*> order = NearestInTimeFirst(frames, t0);
   const int min_first = std::max(10, options_.min_tracked_inliers / 2);
   int tracked = 0;
   for (WorkingFrame* f : order) {
@@ -187,11 +194,7 @@ int Slam::Impl::TrackBetweenInitKeyframes(int64_t kf0, int64_t kf1, const std::v
 int Slam::Impl::TrackBackwards(int64_t kf0, WorkingFrame first, const WorkingFrame& cur,
                                const std::vector<WorkingFrame*>& frames) {
   if (frames.empty()) return 0;
-  std::vector<WorkingFrame*> order = frames;
-  const TimestampNs t0 = first.t_ns;
-  auto distance = [t0](const WorkingFrame* f) { return std::abs(static_cast<double>(f->t_ns - t0)); };
-  std::stable_sort(order.begin(), order.end(),
-                   [&](const WorkingFrame* a, const WorkingFrame* b) { return distance(a) < distance(b); });
+  const std::vector<WorkingFrame*> order = NearestInTimeFirst(frames, first.t_ns);
   // The tracker runs as on live video, from kf0 away from kf1: the motion from the second
   // initial keyframe to the first, per frame, predicts the next; keyframes are made (and
   // mapped) as usual, so the map grows back over the frames it missed.
