@@ -196,6 +196,9 @@ class Slam::Impl {
   bool NeedKeyframe(const WorkingFrame& frame, int inliers);
   void MakeKeyframe(const WorkingFrame& frame);
   void RecordFramePose(const WorkingFrame& frame);
+  // A tracked frame becomes the last frame: the constant velocity from the previous one,
+  // its recorded pose.
+  void AcceptTrackedFrame(WorkingFrame frame);
   // Initialisation: keeps a frame that did not make the map for BackfillInitFrames.
   void KeepForBackfill(WorkingFrame frame);
   // Once the map of the initial keyframes kf0 (frame `ref`) and kf1 (frame `cur`) exists:

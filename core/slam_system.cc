@@ -196,14 +196,7 @@ TrackingState Slam::Impl::Track(const Frame& frame) {
     if (tracked) {
       frames_lost_in_a_row_ = 0;
       state_ = TrackingState::kTracking;
-      if (have_last_) {
-        velocity_ = wf.cam_from_world * last_frame_.cam_from_world.Inverse();
-        velocity_dt_ns_ = wf.t_ns - last_frame_.t_ns;
-        have_velocity_ = true;
-      }
-      RecordFramePose(wf);
-      last_frame_ = std::move(wf);
-      have_last_ = true;
+      AcceptTrackedFrame(std::move(wf));
     } else {
       state_ = TrackingState::kLost;
       have_velocity_ = false;

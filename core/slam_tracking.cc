@@ -210,12 +210,8 @@ int Slam::Impl::TrackBackwards(int64_t kf0, WorkingFrame first, const WorkingFra
   int tracked = 0, lost_in_a_row = 0;
   for (WorkingFrame* f : order) {
     if (TrackFrame(f)) {
-      velocity_ = f->cam_from_world * last_frame_.cam_from_world.Inverse();
-      velocity_dt_ns_ = f->t_ns - last_frame_.t_ns;
-      have_velocity_ = true;
-      RecordFramePose(*f);
       VLOG(2) << "frame " << f->index << ": tracked backwards from the initial keyframes";
-      last_frame_ = std::move(*f);
+      AcceptTrackedFrame(std::move(*f));
       lost_in_a_row = 0;
       ++tracked;
     } else {
@@ -759,6 +755,17 @@ void Slam::Impl::MakeKeyframe(const WorkingFrame& frame) {
     }
     keyframe_queue_.Push(id);  // back-pressure: replay never drops a keyframe
   }
+}
+
+void Slam::Impl::AcceptTrackedFrame(WorkingFrame frame) {
+  if (have_last_) {
+    velocity_ = frame.cam_from_world * last_frame_.cam_from_world.Inverse();
+    velocity_dt_ns_ = frame.t_ns - last_frame_.t_ns;
+    have_velocity_ = true;
+  }
+  RecordFramePose(frame);
+  last_frame_ = std::move(frame);
+  have_last_ = true;
 }
 
 void Slam::Impl::RecordFramePose(const WorkingFrame& frame) {
