@@ -204,15 +204,16 @@ class Slam::Impl {
   // Once the map of the initial keyframes kf0 (frame `ref`) and kf1 (frame `cur`) exists:
   // records kf0's frame pose, tracks the backlog frames between the two
   // (TrackBetweenInitKeyframes) and those before kf0 (TrackBackwards), and returns how many
-  // frames got a pose. Leaves the tracking state (last frame, velocity, reference keyframe)
-  // at the backward run's end: the caller resets it to `cur`.
+  // frames got a pose. The reference keyframes and velocity are as before; last_frame_ is
+  // the backward run's last frame: the caller makes `cur` the last frame.
   int BackfillInitFrames(int64_t kf0, int64_t kf1, const WorkingFrame& ref, const WorkingFrame& cur);
   // Each frame against the two keyframes' points (nearest in time to kf0 first, predicted from
   // the two known poses nearest to it in time); the map is not changed.
   int TrackBetweenInitKeyframes(int64_t kf0, int64_t kf1, const std::vector<WorkingFrame*>& frames);
   // TrackFrame over the frames from `first` (kf0's frame) away from `cur`, nearest first,
   // with the motion model and keyframes as on live video: the map grows back over them.
-  // Stops after lost_frames_before_new_map frames in a row fail.
+  // Stops after lost_frames_before_new_map frames in a row fail; restores ref_kf_, last_kf_,
+  // last_kf_t_ and clears the velocity.
   int TrackBackwards(int64_t kf0, WorkingFrame first, const WorkingFrame& cur,
                      const std::vector<WorkingFrame*>& frames);
 

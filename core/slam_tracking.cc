@@ -67,14 +67,8 @@ void Slam::Impl::Initialize(WorkingFrame frame) {
       pair = map_.KeyframesOfMap(map_id_);
     }
     const int backfilled = pair.size() >= 2 ? BackfillInitFrames(pair[0], pair[1], *init_ref_, frame) : 0;
-    // Forward from the second initial keyframe (the backfill moved the tracking state).
     last_frame_ = std::move(frame);
     have_last_ = true;
-    have_velocity_ = false;
-    if (pair.size() >= 2) {
-      ref_kf_ = last_kf_ = pair[1];
-      last_kf_t_ = last_frame_.t_ns;
-    }
     init_ref_.reset();
     init_backlog_.clear();
     std::lock_guard<std::mutex> lock(stats_mutex_);
@@ -195,6 +189,9 @@ int Slam::Impl::TrackBackwards(int64_t kf0, WorkingFrame first, const WorkingFra
                                const std::vector<WorkingFrame*>& frames) {
   if (frames.empty()) return 0;
   const std::vector<WorkingFrame*> order = NearestInTimeFirst(frames, first.t_ns);
+  // The forward run's state, given back at the end (the caller makes `cur` the last frame).
+  const int64_t ref_kf = ref_kf_, last_kf = last_kf_;
+  const TimestampNs last_kf_t = last_kf_t_;
   // The tracker runs as on live video, from kf0 away from kf1: the motion from the second
   // initial keyframe to the first, per frame, predicts the next; keyframes are made (and
   // mapped) as usual, so the map grows back over the frames it missed.
@@ -220,6 +217,10 @@ int Slam::Impl::TrackBackwards(int64_t kf0, WorkingFrame first, const WorkingFra
       if (++lost_in_a_row >= options_.lost_frames_before_new_map) break;
     }
   }
+  ref_kf_ = ref_kf;
+  last_kf_ = last_kf;
+  last_kf_t_ = last_kf_t;
+  have_velocity_ = false;
   return tracked;
 }
 
