@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
 #include <new>
 #include <vector>
 
@@ -290,7 +291,86 @@ bool ValidPatch(const cv::Mat& bgr, const cv::Mat& weight, int num_bands) {
          num_bands <= 8;
 }
 
+// cv::Mat's allocator hook (as OpenCV's own StdMatAllocator), with a free list of buffers of
+// one size (the tile size of the first request; other sizes go to the heap). Never
+// destroyed: a Mat may outlive every blender.
+class RecyclingAllocator : public cv::MatAllocator {
+ public:
+  static constexpr size_t kMaxKeptBytes = size_t{64} << 20;
+
+  cv::UMatData* allocate(int dims, const int* sizes, int type, void* data, size_t* step,
+                         cv::AccessFlag, cv::UMatUsageFlags) const override {
+    size_t total = CV_ELEM_SIZE(type);
+    for (int i = dims - 1; i >= 0; --i) {
+      if (step) {
+        if (data && step[i] != cv::Mat::AUTO_STEP) {
+          CV_Assert(total <= step[i]);
+          total = step[i];
+        } else {
+          step[i] = total;
+        }
+      }
+      total *= sizes[i];
+    }
+    uchar* buffer = static_cast<uchar*>(data);
+    if (!buffer) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (size_ == 0) size_ = total;
+      if (total == size_ && !free_.empty()) {
+        buffer = free_.back();
+        free_.pop_back();
+      }
+    }
+    cv::UMatData* u = new cv::UMatData(this);
+    u->data = u->origdata = buffer ? buffer : static_cast<uchar*>(cv::fastMalloc(total));
+    u->size = total;
+    if (data) u->flags |= cv::UMatData::USER_ALLOCATED;
+    return u;
+  }
+  bool allocate(cv::UMatData* u, cv::AccessFlag, cv::UMatUsageFlags) const override { return u; }
+  void deallocate(cv::UMatData* u) const override {
+    if (!u) return;
+    CV_Assert(u->urefcount == 0 && u->refcount == 0);
+    if (!(u->flags & cv::UMatData::USER_ALLOCATED)) {
+      bool kept = false;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (u->size == size_ && (free_.size() + 1) * size_ <= kMaxKeptBytes) {
+          free_.push_back(u->origdata);
+          kept = true;
+        }
+      }
+      if (!kept) cv::fastFree(u->origdata);
+      u->origdata = nullptr;
+    }
+    delete u;
+  }
+  size_t KeptBytes() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return free_.size() * size_;
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  mutable size_t size_ = 0;
+  mutable std::vector<uchar*> free_;
+};
+
+RecyclingAllocator* CollapsedTileAllocator() {
+  static RecyclingAllocator* const allocator = new RecyclingAllocator();
+  return allocator;
+}
+
 }  // namespace
+
+cv::Mat NewCollapsedTile(int size) {
+  cv::Mat bgra;
+  bgra.allocator = CollapsedTileAllocator();
+  bgra.create(size, size, CV_8UC4);
+  return bgra;
+}
+
+size_t KeptCollapsedTileBytes() { return CollapsedTileAllocator()->KeptBytes(); }
 
 void PyrUpExact(const cv::Mat& src, cv::Mat* dst) { PyrUp4(src, dst); }
 
@@ -492,16 +572,20 @@ bool MultibandTile::Options::Check(std::string* reason) const {
   return true;
 }
 
-// Why this apron: Collapse() upsamples band b+1 into band b with the 5-tap pyrUp, whose
-// output pixel 2i / 2i+1 reads input pixels i-1..i+1. A band whose outer c pixels are wrong
-// (border reflection instead of the true neighbours) therefore makes 2c+2 pixels of the next
-// finer band wrong. The coarsest band is exact (a slice of the global sums, normalised per
-// pixel), so c_{B-1} = 0 and c_0 = 2^B - 2 mosaic px. The apron must also keep every band
-// on the global grid, i.e. be a multiple of 2^(B-1): 2^B - 2 rounded up gives 0 for B = 1,
-// 2 for B = 2 and 2^B for B >= 3 (32 px for the default 5 bands, 320 px accumulators).
+// What each band stores: exactly what Collapse() reads for the core, no more. Band 0 is
+// read only at the core's own pixels (the final pass adds the upsampled colour to it
+// pixel by pixel). pyrUp's output pixels 2i and 2i+1 read input pixels i-1..i+1, so a
+// band-b region with a margin of m px needs band b+1 with a margin of floor(m/2) + 1 px on
+// the low side and ceil(m/2) + 1 on the high side: m = 0 (band 0), 1 (band 1), 2 (every
+// coarser band), the same on both sides. pyrUp's border reflection then touches only the
+// outermost two finer pixels, which lie outside the finer band's margin. Tiles used to
+// store every band with the same 2^B px apron (band 0 320 px square instead of 256): 54 %
+// more accumulator per tile, all of it added to and never read.
+int MultibandTile::BandMarginPx(int b) { return b == 0 ? 0 : (b == 1 ? 1 : 2); }
+
+// The reach of the coarsest band's margin at band 0: 2 · 2^(B-1) = 2^B px (B >= 2).
 int MultibandTile::ApronPx(int num_bands) {
-  const int q = 1 << (num_bands - 1);
-  return CeilTo((1 << num_bands) - 2, q);
+  return BandMarginPx(num_bands - 1) << (num_bands - 1);
 }
 
 #if defined(__linux__)
@@ -545,15 +629,19 @@ MultibandTile::MultibandTile(const Options& options, cv::Point origin_px) : opti
   const int apron = ApronPx(options_.num_bands);
   extended_px_ = cv::Rect(origin_px.x - apron, origin_px.y - apron,
                           options_.tile_size_px + 2 * apron, options_.tile_size_px + 2 * apron);
+  band_px_.resize(options_.num_bands);
   size_t floats = 0;
-  for (int b = 0; b < options_.num_bands; ++b) floats += 4 * AtBand(extended_px_, b).area();
+  for (int b = 0; b < options_.num_bands; ++b) {
+    const int m = BandMarginPx(b), n = options_.tile_size_px >> b;
+    band_px_[b] = cv::Rect((origin_px.x >> b) - m, (origin_px.y >> b) - m, n + 2 * m, n + 2 * m);
+    floats += 4 * static_cast<size_t>(band_px_[b].area());
+  }
   block_ = Block(floats * sizeof(float));
   acc_.resize(options_.num_bands);
   float* data = block_.data;
   for (int b = 0; b < options_.num_bands; ++b) {
-    const cv::Size size = AtBand(extended_px_, b).size();
-    acc_[b] = cv::Mat(size, CV_32FC4, data);
-    data += 4 * static_cast<size_t>(size.area());
+    acc_[b] = cv::Mat(band_px_[b].size(), CV_32FC4, data);
+    data += 4 * static_cast<size_t>(band_px_[b].area());
   }
 }
 
@@ -582,7 +670,7 @@ bool MultibandTile::AddPyramid(const ContributionPyramid& pyramid, double sign) 
 }
 
 void MultibandTile::AddToBand(int b, const cv::Mat& rows, cv::Point tl_px, double sign) {
-  const cv::Rect ext = AtBand(extended_px_, b);
+  const cv::Rect& ext = band_px_[b];
   const cv::Rect src(tl_px, rows.size());
   const cv::Rect common = ext & src;
   if (common.empty()) return;
@@ -643,22 +731,6 @@ cv::Mat MultibandTile::Collapse() const {
 
 namespace {
 
-// [lo[b], hi[b]): the band-b region that Collapse() works on (accumulator px, the same in x
-// and y): the core at band 0 and, at each coarser band, the pixels pyrUp reads for the finer
-// band's region plus one on each side, clamped to the accumulators (`cols[b]`).
-void CollapseRegions(int apron, int n, const std::vector<cv::Mat>& acc, std::vector<int>* lo,
-                     std::vector<int>* hi) {
-  const int top = static_cast<int>(acc.size()) - 1;
-  lo->assign(top + 1, 0);
-  hi->assign(top + 1, 0);
-  (*lo)[0] = apron;
-  (*hi)[0] = apron + n;
-  for (int b = 1; b <= top; ++b) {
-    (*lo)[b] = std::max(0, (*lo)[b - 1] / 2 - 1);
-    (*hi)[b] = std::min(acc[b].cols, ((*hi)[b - 1] + 1) / 2 + 1);
-  }
-}
-
 // The final pass of one core row: normalise band 0 (`s`, n pixels), add the upsampled
 // coarser colour `a`, round to 8 bits and set alpha where the weight sum > eps.
 // `out` is written with streaming stores if it is 16-byte aligned (the caller then issues
@@ -717,21 +789,19 @@ void FinalRow(const float* s, const float* a, int n, float eps, uchar* out) {
 
 }  // namespace
 
-// Only what the core needs is collapsed (CollapseRegions): inside that region pyrUp and
-// Normalise see exactly the inputs they would see over the whole accumulators (pyrUp's
-// border reflection falls outside it, or on the same accumulator border), so the core comes
-// out bit-identical, with ~40 % less work.
+// Each band holds exactly what the core needs (BandMarginPx): pyrUp and Normalise see the
+// same inputs as over an unbounded canvas (pyrUp's border reflection falls outside the
+// finer band's margin), so the tiles collapse seamlessly, each from its own data.
 cv::Mat MultibandTile::Collapse(CollapseBuffers* buffers) const {
   const int n = options_.tile_size_px;
-  cv::Mat bgra(n, n, CV_8UC4);
+  cv::Mat bgra = NewCollapsedTile(n);
   if (options_.num_bands == 1) {  // one band: the normalised core itself
-    const int apron = ApronPx(1);
     const float eps = static_cast<float>(options_.alpha_weight_eps);
     cv::Mat result = View(&buffers->result[0], cv::Size(n, n));
-    Normalise(acc_[0](cv::Rect(apron, apron, n, n)), nullptr, &result);
+    Normalise(acc_[0], nullptr, &result);
     for (int y = 0; y < n; ++y) {
       const float* c = result.ptr<float>(y);
-      const float* w = acc_[0].ptr<float>(y + apron) + 4 * apron;
+      const float* w = acc_[0].ptr<float>(y);
       uchar* out = bgra.ptr<uchar>(y);
       for (int x = 0; x < n; ++x) {
         for (int k = 0; k < 3; ++k) out[4 * x + k] = cv::saturate_cast<uchar>(c[4 * x + k]);
@@ -745,24 +815,25 @@ cv::Mat MultibandTile::Collapse(CollapseBuffers* buffers) const {
   return bgra;
 }
 
+namespace {
+// Where band b's region starts inside pyrUp of band b+1's region (px, x and y alike).
+int UpOffsetPx(int b) { return 2 * MultibandTile::BandMarginPx(b + 1) - MultibandTile::BandMarginPx(b); }
+}  // namespace
+
 cv::Mat MultibandTile::CollapseCoarse(CollapseBuffers* buffers, cv::Mat* band1_storage) const {
   const int top = options_.num_bands - 1;
   if (top < 1) return cv::Mat();
-  std::vector<int> lo, hi;
-  CollapseRegions(ApronPx(options_.num_bands), options_.tile_size_px, acc_, &lo, &hi);
-  auto region = [&](int b) { return cv::Rect(lo[b], lo[b], hi[b] - lo[b], hi[b] - lo[b]); };
-  cv::Mat result = View(top == 1 ? band1_storage : &buffers->result[0], region(top).size());
-  Normalise(acc_[top](region(top)), nullptr, &result);
+  cv::Mat result = View(top == 1 ? band1_storage : &buffers->result[0], acc_[top].size());
+  Normalise(acc_[top], nullptr, &result);
   int current = 0;  // buffers->result[current] holds `result` (b > 1)
   for (int b = top - 1; b >= 1; --b) {
-    // pyrUp of band b+1's region covers band-b px [2·lo[b+1], 2·hi[b+1]) ⊇ region(b).
-    const int m = 2 * (hi[b + 1] - lo[b + 1]);
-    cv::Mat upsampled = View(&buffers->up, cv::Size(m, m));
+    cv::Mat upsampled = View(&buffers->up, cv::Size(2 * result.cols, 2 * result.rows));
     PyrUp4(result, &upsampled);
-    const cv::Mat up = upsampled(region(b) - cv::Point(2 * lo[b + 1], 2 * lo[b + 1]));
+    const int o = UpOffsetPx(b);
+    const cv::Mat up = upsampled(cv::Rect(cv::Point(o, o), acc_[b].size()));
     current = 1 - current;
-    result = View(b == 1 ? band1_storage : &buffers->result[current], region(b).size());
-    Normalise(acc_[b](region(b)), &up, &result);
+    result = View(b == 1 ? band1_storage : &buffers->result[current], acc_[b].size());
+    Normalise(acc_[b], &up, &result);
   }
   return result;
 }
@@ -773,16 +844,15 @@ cv::Mat MultibandTile::CollapseCoarse(CollapseBuffers* buffers, cv::Mat* band1_s
 void MultibandTile::CollapseRows(const cv::Mat& band1, int y0, int y1, CollapseBuffers* buffers,
                                  cv::Mat* bgra) const {
   const int n = options_.tile_size_px;
-  const int lo0 = ApronPx(options_.num_bands);
-  const int lo1 = std::max(0, lo0 / 2 - 1);  // CollapseRegions()' lo[1]
-  const int u0 = lo0 + y0 - 2 * lo1, u1 = lo0 + y1 - 2 * lo1;  // rows of the whole pyrUp
+  const int o = UpOffsetPx(0);
+  const int u0 = o + y0, u1 = o + y1;  // rows of the whole pyrUp
   const int i0 = std::max(0, u0 / 2 - 1), i1 = std::min(band1.rows, (u1 + 1) / 2 + 1);
   cv::Mat up = View(&buffers->up, cv::Size(2 * band1.cols, 2 * (i1 - i0)));
   PyrUp4(band1.rowRange(i0, i1), &up);
   const float eps = static_cast<float>(options_.alpha_weight_eps);
   for (int y = y0; y < y1; ++y) {
-    const float* s = acc_[0].ptr<float>(lo0 + y) + 4 * lo0;
-    const float* a = up.ptr<float>(u0 + (y - y0) - 2 * i0) + 4 * (lo0 - 2 * lo1);
+    const float* s = acc_[0].ptr<float>(y);
+    const float* a = up.ptr<float>(u0 + (y - y0) - 2 * i0) + 4 * o;
     FinalRow(s, a, n, eps, bgra->ptr<uchar>(y));
   }
 #if defined(__SSE2__)

@@ -110,7 +110,18 @@ class PyramidBuilder {
   cv::Mat filled1_;                       // BuildCoarse: the filled colour of band 1
 };
 
-// Accumulators of one tile: a tile_size_px square core at `origin_px` plus an apron.
+// A fresh size x size CV_8UC4 image (contents undefined) for a collapsed tile. Its buffer
+// does not go back to the heap when the last copy of the Mat is released: it is kept (up
+// to 64 MiB of them, process-wide) for the next call. Collapsed tiles are handed to
+// writers, listeners and other threads, and come and go by the hundred per keyframe; from
+// the heap each one was a fresh 256 KiB mapping, i.e. 64 page faults (~20 % of a 1080p
+// keyframe's blend, docs/benchmarks.md "Blender"). Thread-safe.
+cv::Mat NewCollapsedTile(int size);
+// Bytes of the buffers NewCollapsedTile() keeps for reuse right now (the budget counts them).
+size_t KeptCollapsedTileBytes();
+
+// Accumulators of one tile: a tile_size_px square core at `origin_px`, each band with the
+// margin its collapse reads (BandMarginPx).
 class MultibandTile {
  public:
   struct Options {
@@ -124,7 +135,11 @@ class MultibandTile {
     bool Check(std::string* reason) const;
   };
 
-  // Apron width (mosaic px, each side) for `num_bands` bands. See the .cc for the derivation.
+  // Margin (band-b px, each side) that band b stores around the core: 0 for band 0, 1 for
+  // band 1, 2 for the coarser bands, what Collapse() reads (see the .cc for the derivation).
+  static int BandMarginPx(int b);
+  // Reach of the margins at band 0 (mosaic px, each side): 2^B for B >= 2, 0 for B = 1. A
+  // contribution touches the tile iff it overlaps the core grown by it (ExtendedRegion()).
   static int ApronPx(int num_bands);
 
   // An empty tile whose core's top-left pixel is `origin_px` (mosaic px, a multiple of
@@ -170,15 +185,18 @@ class MultibandTile {
   void CollapseRows(const cv::Mat& band1, int y0, int y1, CollapseBuffers* buffers,
                     cv::Mat* bgra) const;
 
-  // Level-0 region of the accumulators, core plus apron (mosaic px).
+  // Level-0 region that the accumulators of some band cover: the core plus ApronPx() (mosaic
+  // px).
   cv::Rect ExtendedRegion() const { return extended_px_; }
+  // Region of band b's accumulators (band-b px): the core at band b plus BandMarginPx(b).
+  cv::Rect BandRegion(int b) const { return band_px_[b]; }
   // Level-0 region of the core (mosaic px).
   cv::Rect CoreRegion() const;
   // Contributions added minus contributions removed.
   int num_contributions() const { return num_contributions_; }
   // The options the tile was made with.
   const Options& options() const { return options_; }
-  // Bytes of the accumulators' block (whole pages) plus the object (~2.2 MB for 5 bands,
+  // Bytes of the accumulators' block (whole pages) plus the object (~1.42 MB for 5 bands,
   // 256 px tiles).
   size_t MemoryBytes() const;
 
@@ -215,9 +233,9 @@ class MultibandTile {
 
   Options options_;
   cv::Rect extended_px_;
+  std::vector<cv::Rect> band_px_;  // BandRegion(b)
   Block block_;
-  // acc_[b]: CV_32FC4 (Σ w·L_b for B, G, R; Σ G_b(w)), size extended_px_.size() / 2^b;
-  // views into block_.
+  // acc_[b]: CV_32FC4 (Σ w·L_b for B, G, R; Σ G_b(w)) over band_px_[b]; views into block_.
   std::vector<cv::Mat> acc_;
   int num_contributions_ = 0;
 };

@@ -63,6 +63,33 @@ TEST(MultibandTileTest, ApronFollowsTheCollapseFootprint) {
   MultibandTile tile(MultibandTile::Options(), cv::Point(256, -512));
   EXPECT_EQ(tile.ExtendedRegion(), cv::Rect(224, -544, 320, 320));
   EXPECT_EQ(tile.CoreRegion(), cv::Rect(256, -512, 256, 256));
+  // Each band stores only what the collapse of the core reads.
+  EXPECT_EQ(tile.BandRegion(0), cv::Rect(256, -512, 256, 256));
+  EXPECT_EQ(tile.BandRegion(1), cv::Rect(127, -257, 130, 130));
+  EXPECT_EQ(tile.BandRegion(2), cv::Rect(62, -130, 68, 68));
+  EXPECT_EQ(tile.BandRegion(4), cv::Rect(14, -34, 20, 20));
+  EXPECT_LT(tile.MemoryBytes(), size_t{1500} << 10);  // 88 756 px of 16 bytes
+}
+
+TEST(MultibandTileTest, CollapsedTileBuffersAreReused) {
+  const uchar* first = nullptr;
+  {
+    cv::Mat a = NewCollapsedTile(256);
+    ASSERT_EQ(a.size(), cv::Size(256, 256));
+    ASSERT_EQ(a.type(), CV_8UC4);
+    first = a.data;
+    cv::Mat held = a;  // a second reference: the buffer is not free yet
+    a.release();
+    cv::Mat b = NewCollapsedTile(256);
+    EXPECT_NE(b.data, first);
+  }
+  // Both released: the next tile gets one of the two buffers back.
+  cv::Mat c = NewCollapsedTile(256);
+  cv::Mat d = NewCollapsedTile(256);
+  EXPECT_TRUE(c.data == first || d.data == first);
+  // Another size comes from the heap and is freed normally.
+  cv::Mat other = NewCollapsedTile(64);
+  EXPECT_EQ(other.size(), cv::Size(64, 64));
 }
 
 // (c) One contribution with constant weight reproduces its image, for every band count.

@@ -123,7 +123,7 @@ void TiledBlender::UpdateTileBudget() {
   // The working buffers (they only grow) and the reserved bytes count against the tiles'
   // share of the budget.
   const size_t other = builder_.MemoryBytes() + collapse_buffers_.MemoryBytes() + reserved_bytes_ +
-                       CollapsedBytes(expected_collapsed_);
+                       CollapsedBytes(expected_collapsed_) + KeptCollapsedTileBytes();
   const size_t tile_share = tile_budget_bytes_ > other ? tile_budget_bytes_ - other : 0;
   tiles_.SetBudget(tile_share);
   if (!options_.keep_keyframes) return;
@@ -216,7 +216,7 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
     if (last <= first || (last < s && last - first < kCollapseRows)) return;
     cv::Mat& bgra = collapsed_[TileKey{col, row}];
     if (first == 0) {
-      bgra.create(s, s, CV_8UC4);
+      bgra = NewCollapsedTile(s);
       band1[col - c0] = tile->CollapseCoarse(&collapse_buffers_, &band1_slots_[col - c0]);
     }
     tile->CollapseRows(band1[col - c0], first, last, &collapse_buffers_, &bgra);
@@ -225,8 +225,9 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
   if (fused) {
     builder_.ForEachBand0Strip([&](const cv::Mat& rows, int y) {
       const cv::Point tl(r.x, r.y + y);
-      const int first = std::max(r0, TileIndex(tl.y - apron_px_));
-      const int last = std::min(r1, TileIndex(tl.y + rows.rows + apron_px_ - 1));
+      // Band 0 covers the cores only (MultibandTile::BandMarginPx(0) = 0).
+      const int first = std::max(r0, TileIndex(tl.y));
+      const int last = std::min(r1, TileIndex(tl.y + rows.rows - 1));
       for (int row = first; row <= last; ++row) {
         for (int col = c0; col <= c1; ++col) {
           // Resident (just used) unless the budget spilled it since: then restored.
