@@ -22,6 +22,14 @@ orthofuse_add_library(
   PRIVATE_LINK
     GDAL::GDAL
 )
+# AVX2 row kernels of the blender, used when the CPU has AVX2 (checked at run time; the
+# build stays x86-64 baseline). -ffp-contract=off: no FMA, so the results are the same bits
+# as the SSE2 code's (blender/multiband_kernels_avx2.h).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_sources(orthofuse_blender PRIVATE multiband_kernels_avx2.cc)
+  set_source_files_properties(multiband_kernels_avx2.cc PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")
+  target_compile_definitions(orthofuse_blender PRIVATE ORTHOFUSE_AVX2_KERNELS=1)
+endif()
 
 orthofuse_add_test(NAME blender/geotiff_io SRCS geotiff_io_test.cc LINK orthofuse_blender GDAL::GDAL)
 # The evaluator's mosaic metrics; test rasters come from render's procedural ground.

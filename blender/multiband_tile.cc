@@ -110,6 +110,18 @@ inline __m128 LoadBgr1(const uchar* p) {
 }
 #endif
 
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+// __builtin_cpu_init(): this runs in a static initialiser, maybe before libgcc's own.
+bool CpuHasAvx2() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2");
+}
+bool use_avx2 = CpuHasAvx2();
+#else
+constexpr bool use_avx2 = false;
+#endif
+
+using multiband_internal::Avx2;
 using multiband_internal::kOwnPyrUp;
 #if defined(__SSE2__)
 using multiband_internal::PyrUpPairs;
@@ -148,6 +160,9 @@ void Premultiply(const cv::Mat& bgr, const cv::Mat& weight, const cv::Rect& inne
       const __m128i zero = _mm_setzero_si128();
       const __m128 colour = ColourMask(), one3 = _mm_set_ps(1.0f, 0.0f, 0.0f, 0.0f);
       const __m128 zero_ps = _mm_setzero_ps();
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+      if (!stream && Avx2()) x = multiband_avx2::PremultiplyBgr8(bytes, w, bgr.cols, out);
+#endif
       for (; x + 6 <= bgr.cols; x += 4) {
         const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(bytes + 3 * x));
         const __m128i lo = _mm_unpacklo_epi8(v, zero), hi = _mm_unpackhi_epi8(v, zero);
@@ -197,62 +212,97 @@ void Premultiply(const cv::Mat& bgr, const cv::Mat& weight, const cv::Rect& inne
 // reconstruct where this band has no weight, so one contribution collapses to itself);
 // filled = n (skipped if nullptr); band = ((n - up)·w, w). `band` may be `gauss` itself
 // (each pixel is read before it is written).
+// One row of BandPass() (n pixels; `u`, `f` may be null; `o` may be `g`); `stream`: `o` is
+// 16-byte aligned and written with streaming stores (the caller fences).
+void BandPassRow(const float* g, const float* u, float* f, float* o, int n, bool stream) {
+#if defined(__SSE2__)
+  const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
+  const __m128 colour = ColourMask();
+  // One pixel; `inv` = 1 / its weight in every lane.
+  auto pixel = [&](int x, __m128 gv, __m128 inv) {
+    const __m128 w = Broadcast3(gv);
+    const __m128 has = _mm_cmpgt_ps(w, tiny);
+    const __m128 uv = u ? _mm_loadu_ps(u + 4 * x) : _mm_setzero_ps();
+    const __m128 nv = Select(has, _mm_mul_ps(gv, inv), uv);
+    if (f) _mm_storeu_ps(f + 4 * x, _mm_and_ps(nv, colour));
+    Store(o + 4 * x, Select(colour, _mm_mul_ps(_mm_sub_ps(nv, uv), w), w), stream);
+  };
+  int x = 0;
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+  if (!stream && Avx2()) x = multiband_avx2::BandPass(g, u, f, o, n, kTinyWeight);
+#endif
+  // Four pixels per division (the same quotient per lane as one division per pixel). All
+  // four are loaded before any is stored: `o` may be `g`.
+  for (; x + 4 <= n; x += 4) {
+    const __m128 p0 = _mm_loadu_ps(g + 4 * x), p1 = _mm_loadu_ps(g + 4 * x + 4);
+    const __m128 p2 = _mm_loadu_ps(g + 4 * x + 8), p3 = _mm_loadu_ps(g + 4 * x + 12);
+    const __m128 inv = _mm_div_ps(one, Weights4(p0, p1, p2, p3));
+    pixel(x, p0, Lane<0>(inv));
+    pixel(x + 1, p1, Lane<1>(inv));
+    pixel(x + 2, p2, Lane<2>(inv));
+    pixel(x + 3, p3, Lane<3>(inv));
+  }
+  for (; x < n; ++x) {
+    const __m128 gv = _mm_loadu_ps(g + 4 * x);
+    pixel(x, gv, _mm_div_ps(one, Broadcast3(gv)));
+  }
+#else
+  (void)stream;
+  for (int x = 0; x < n; ++x) {
+    const float w = g[4 * x + 3];
+    const float inv = w > kTinyWeight ? 1.0f / w : 0.0f;
+    for (int c = 0; c < 3; ++c) {
+      const float uc = u ? u[4 * x + c] : 0.0f;
+      const float nv = w > kTinyWeight ? g[4 * x + c] * inv : uc;
+      if (f) f[4 * x + c] = nv;
+      o[4 * x + c] = (nv - uc) * w;
+    }
+    if (f) f[4 * x + 3] = 0.0f;
+    o[4 * x + 3] = w;
+  }
+#endif
+}
+
+// One pass per band, over Gaussian (I·w, w) `gauss` and the upsampled coarser colour `up`
+// (nullptr: zero): n = w > tiny ? I·w / w : up (push-pull fill, the colour Collapse() will
+// reconstruct where this band has no weight, so one contribution collapses to itself);
+// filled = n (skipped if nullptr); band = ((n - up)·w, w). `band` may be `gauss` itself
+// (each pixel is read before it is written).
 void BandPass(const cv::Mat& gauss, const cv::Mat* up, cv::Mat* filled, cv::Mat* band) {
   // A separate band is read back only when it is added to the tiles, much later: stream it
   // when large (in place, its lines are in the cache already). `filled` is read at once by
   // the next pyrUp: keep it cached.
   const bool stream = band->data != gauss.data && Streamable(*band);
   for (int y = 0; y < gauss.rows; ++y) {
-    const float* g = gauss.ptr<float>(y);
-    const float* u = up ? up->ptr<float>(y) : nullptr;
-    float* f = filled ? filled->ptr<float>(y) : nullptr;
-    float* o = band->ptr<float>(y);
-#if defined(__SSE2__)
-    const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
-    const __m128 colour = ColourMask();
-    // One pixel; `inv` = 1 / its weight in every lane.
-    auto pixel = [&](int x, __m128 gv, __m128 inv) {
-      const __m128 w = Broadcast3(gv);
-      const __m128 has = _mm_cmpgt_ps(w, tiny);
-      const __m128 uv = u ? _mm_loadu_ps(u + 4 * x) : _mm_setzero_ps();
-      const __m128 n = Select(has, _mm_mul_ps(gv, inv), uv);
-      if (f) _mm_storeu_ps(f + 4 * x, _mm_and_ps(n, colour));
-      Store(o + 4 * x, Select(colour, _mm_mul_ps(_mm_sub_ps(n, uv), w), w), stream);
-    };
-    int x = 0;
-    // Four pixels per division (the same quotient per lane as one division per pixel). All
-    // four are loaded before any is stored: `band` may be `gauss`.
-    for (; x + 4 <= gauss.cols; x += 4) {
-      const __m128 p0 = _mm_loadu_ps(g + 4 * x), p1 = _mm_loadu_ps(g + 4 * x + 4);
-      const __m128 p2 = _mm_loadu_ps(g + 4 * x + 8), p3 = _mm_loadu_ps(g + 4 * x + 12);
-      const __m128 inv = _mm_div_ps(one, Weights4(p0, p1, p2, p3));
-      pixel(x, p0, Lane<0>(inv));
-      pixel(x + 1, p1, Lane<1>(inv));
-      pixel(x + 2, p2, Lane<2>(inv));
-      pixel(x + 3, p3, Lane<3>(inv));
-    }
-    for (; x < gauss.cols; ++x) {
-      const __m128 gv = _mm_loadu_ps(g + 4 * x);
-      pixel(x, gv, _mm_div_ps(one, Broadcast3(gv)));
-    }
-#else
-    for (int x = 0; x < gauss.cols; ++x) {
-      const float w = g[4 * x + 3];
-      const float inv = w > kTinyWeight ? 1.0f / w : 0.0f;
-      for (int c = 0; c < 3; ++c) {
-        const float uc = u ? u[4 * x + c] : 0.0f;
-        const float n = w > kTinyWeight ? g[4 * x + c] * inv : uc;
-        if (f) f[4 * x + c] = n;
-        o[4 * x + c] = (n - uc) * w;
-      }
-      if (f) f[4 * x + 3] = 0.0f;
-      o[4 * x + 3] = w;
-    }
-#endif
+    BandPassRow(gauss.ptr<float>(y), up ? up->ptr<float>(y) : nullptr,
+                filled ? filled->ptr<float>(y) : nullptr, band->ptr<float>(y), gauss.cols, stream);
   }
 #if defined(__SSE2__)
   if (stream) _mm_sfence();
 #endif
+}
+
+// acc += sign × the band of BandPassRow() over n pixels, bit for bit as computing the band
+// and adding it with cv::add / cv::subtract / cv::scaleAdd.
+void AccumulateBandRow(const float* g, const float* u, float* acc, int n, double sign) {
+  int x = 0;
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+  if (Avx2() && (sign == 1.0 || sign == -1.0)) {
+    x = multiband_avx2::BandPassAccumulate(g, u, acc, n, sign < 0, kTinyWeight);
+  }
+#endif
+  if (x == n) return;
+  thread_local std::vector<float> band;
+  band.resize(4 * static_cast<size_t>(n - x));
+  BandPassRow(g + 4 * x, u ? u + 4 * x : nullptr, nullptr, band.data(), n - x, false);
+  cv::Mat a(1, n - x, CV_32FC4, acc + 4 * x), in(1, n - x, CV_32FC4, band.data());
+  if (sign == 1.0) {
+    cv::add(a, in, a);
+  } else if (sign == -1.0) {
+    cv::subtract(a, in, a);
+  } else {
+    cv::scaleAdd(in, sign, a, a);
+  }
 }
 
 // dst = (src.bgr / src.w, 0) where src.w > kTinyWeight, else 0; plus `add` if given (all
@@ -265,7 +315,11 @@ void Normalise(const cv::Mat& src, const cv::Mat* add, cv::Mat* dst) {
 #if defined(__SSE2__)
     const __m128 tiny = _mm_set1_ps(kTinyWeight), one = _mm_set1_ps(1.0f);
     const __m128 colour = ColourMask();
-    for (int x = 0; x < src.cols; ++x) {
+    int x = 0;
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+    if (Avx2()) x = multiband_avx2::Normalise(s, a, src.cols, d, kTinyWeight);
+#endif
+    for (; x < src.cols; ++x) {
       const __m128 sv = _mm_loadu_ps(s + 4 * x);
       const __m128 w = Broadcast3(sv);
       const __m128 inv = _mm_and_ps(_mm_cmpgt_ps(w, tiny), _mm_div_ps(one, w));
@@ -373,6 +427,19 @@ cv::Mat NewCollapsedTile(int size) {
 size_t KeptCollapsedTileBytes() { return CollapsedTileAllocator()->KeptBytes(); }
 
 void PyrUpExact(const cv::Mat& src, cv::Mat* dst) { PyrUp4(src, dst); }
+
+namespace multiband_internal {
+bool Avx2() { return use_avx2; }
+bool SetAvx2ForTesting(bool on) {
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+  if (on && !CpuHasAvx2()) return false;
+  use_avx2 = on;
+  return true;
+#else
+  return !on;
+#endif
+}
+}  // namespace multiband_internal
 
 cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands) {
   // Aligning to q = 2^(B-1) makes every band an exact halving on the global band grid. The
@@ -515,20 +582,26 @@ const ContributionPyramid& PyramidBuilder::BuildCoarse(const cv::Mat& bgr, const
 // read input rows i-1..i+1, so band-0 rows [y0, y1) are exact from band-1 rows
 // [y0/2 - 1, y1/2 + 1) clamped; level 0 is recomputed from the patch (Premultiply is the
 // same arithmetic as in Build()).
-void PyramidBuilder::ForEachBand0Strip(const std::function<void(const cv::Mat& rows, int y)>& add) {
+void PyramidBuilder::ForEachBand0Strip(const std::function<void(const Band0Strip& strip)>& add) {
   if (filled1_.empty()) return;
   const int h = pyramid_.region_px.height, w = pyramid_.region_px.width;
   for (int y0 = 0; y0 < h; y0 += kBandStripRows) {
     const int y1 = std::min(y0 + kBandStripRows, h);  // even: h and the strip height are
-    cv::Mat band = View(&strip_storage_, cv::Size(w, y1 - y0));
-    PremultiplyRows(y0, &band);
+    Band0Strip strip;
+    strip.y = y0;
+    strip.level0 = View(&strip_storage_, cv::Size(w, y1 - y0));
+    PremultiplyRows(y0, &strip.level0);
     const int i0 = std::max(0, y0 / 2 - 1), i1 = std::min(filled1_.rows, y1 / 2 + 1);
     cv::Mat up = View(&up_storage_, cv::Size(w, 2 * (i1 - i0)));
     PyrUp4(filled1_.rowRange(i0, i1), &up);
-    const cv::Mat up_rows = up.rowRange(y0 - 2 * i0, y1 - 2 * i0);
-    BandPass(band, &up_rows, nullptr, &band);
-    add(band, y0);
+    strip.up = up.rowRange(y0 - 2 * i0, y1 - 2 * i0);
+    add(strip);
   }
+}
+
+void Band0Strip::Band(cv::Mat* band) const {
+  band->create(level0.size(), CV_32FC4);
+  BandPass(level0, &up, nullptr, band);
 }
 
 namespace {
@@ -685,6 +758,18 @@ void MultibandTile::AddToBand(int b, const cv::Mat& rows, cv::Point tl_px, doubl
   }
 }
 
+void MultibandTile::AddBand0Strip(const Band0Strip& strip, cv::Point tl_px, double sign) {
+  const cv::Rect& core = band_px_[0];
+  const cv::Rect src(tl_px, strip.level0.size());
+  const cv::Rect common = core & src;
+  if (common.empty()) return;
+  const int x0 = common.x - src.x;
+  for (int y = common.y; y < common.br().y; ++y) {
+    AccumulateBandRow(strip.level0.ptr<float>(y - src.y) + 4 * x0, strip.up.ptr<float>(y - src.y) + 4 * x0,
+                      acc_[0].ptr<float>(y - core.y) + 4 * (common.x - core.x), common.width, sign);
+  }
+}
+
 size_t MultibandTile::MemoryBytes() const {
   return sizeof(*this) + block_.bytes + acc_.capacity() * sizeof(cv::Mat);
 }
@@ -745,6 +830,9 @@ void FinalRow(const float* s, const float* a, int n, float eps, uchar* out) {
   const __m128 eps4 = _mm_set1_ps(eps);
   const __m128i colour_bytes = _mm_set1_epi32(0x00ffffff);
   const __m128i alpha_byte = _mm_set1_epi32(static_cast<int>(0xff000000u));
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+  if (Avx2()) x = multiband_avx2::FinalRow(s, a, n, eps, kTinyWeight, out);
+#endif
   for (; x + 4 <= n; x += 4) {
     const __m128 p0 = _mm_loadu_ps(s + 4 * x), p1 = _mm_loadu_ps(s + 4 * x + 4);
     const __m128 p2 = _mm_loadu_ps(s + 4 * x + 8), p3 = _mm_loadu_ps(s + 4 * x + 12);

@@ -64,6 +64,23 @@ cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands);
 // cache-sized images), everything else goes to cv::pyrUp. Exposed for its test.
 void PyrUpExact(const cv::Mat& src, cv::Mat* dst);
 
+namespace multiband_internal {
+// Tests only: turns the AVX2 row kernels on or off (they are on where the CPU has AVX2).
+// Returns false, changing nothing, if they cannot be turned on here. Not thread-safe.
+bool SetAvx2ForTesting(bool on);
+}  // namespace multiband_internal
+
+// Rows of band 0 as PyramidBuilder::ForEachBand0Strip() hands them out: the level-0 rows
+// and the upsampled colour of band 1 they are formed from (views, valid during the call),
+// so that each band-0 pixel is formed where it is added (MultibandTile::AddBand0Strip).
+struct Band0Strip {
+  cv::Mat level0;  // CV_32FC4 (I·w, w), region_px's full width
+  cv::Mat up;      // CV_32FC4, the same rows of pyrUp(filled colour of band 1)
+  int y = 0;       // first row, relative to region_px.y
+  // Band 0 of these rows, ((N - up)·w, w) as Build() has it, into *band.
+  void Band(cv::Mat* band) const;
+};
+
 // Builds contribution pyramids into buffers it keeps and reuses, so that a stream of
 // keyframe patches does not allocate (and page-fault) fresh buffers each time. The returned
 // pyramid is valid until the next Build(); copy it (clone its bands) to keep it.
@@ -82,10 +99,10 @@ class PyramidBuilder {
   // until the next Build*() and must not change in between.
   const ContributionPyramid& BuildCoarse(const cv::Mat& bgr, const cv::Mat& weight,
                                          cv::Point offset_px, int num_bands);
-  // After BuildCoarse(): calls add(rows, y) for band 0 strip by strip, top to bottom; `rows`
-  // (CV_32FC4, the region's full width, valid during the call) are band-0 rows [y, y +
-  // rows.rows) of region_px (y relative to region_px.y), equal bit for bit to Build()'s.
-  void ForEachBand0Strip(const std::function<void(const cv::Mat& rows, int y)>& add);
+  // After BuildCoarse(): calls add(strip) for band 0 strip by strip, top to bottom: rows
+  // [strip.y, strip.y + strip.level0.rows) of region_px, whose band (strip.Band(), or
+  // formed in place by MultibandTile::AddBand0Strip) equals Build()'s bit for bit.
+  void ForEachBand0Strip(const std::function<void(const Band0Strip& strip)>& add);
   // Bytes of the buffers kept (they grow to the largest patch seen: ~100 MB for a 1080p
   // keyframe at native GSD with 5 bands through Build(), ~17 MB through BuildCoarse()).
   size_t MemoryBytes() const;
@@ -161,6 +178,10 @@ class MultibandTile {
   // band-b px `tl_px`) where it overlaps band b of the accumulators. Does not count a
   // contribution (AddPyramid of the same contribution does).
   void AddToBand(int b, const cv::Mat& rows, cv::Point tl_px, double sign);
+  // Adds sign × band 0 of `strip` (whose top-left pixel is mosaic px `tl_px`) where it
+  // overlaps the core: AddToBand(0, band, tl_px, sign) of strip.Band() bit for bit, with
+  // each band pixel formed right where it is added (no band rows written and read back).
+  void AddBand0Strip(const Band0Strip& strip, cv::Point tl_px, double sign);
 
   // The blended core: CV_8UC4 BGRA, tile_size_px square; colour = collapse of the
   // per-band normalised sums, alpha = 255 where the finest weight sum > alpha_weight_eps.

@@ -12,14 +12,22 @@
 #include <emmintrin.h>
 #endif
 
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+#include "blender/multiband_kernels_avx2.h"
+#endif
+
 namespace orthofuse {
 namespace multiband_internal {
+
+// True when the AVX2 row kernels are in use (the CPU has AVX2, unless a test said otherwise).
+bool Avx2();
 
 // cv::pyrUp of a CV_32FC4 image (w, h >= 2) into one exactly twice its size, bit for bit:
 // the same float operations in the same order as OpenCV 4's pyrUp_ (horizontal pass
 // (s[x-1] + 6·s[x]) + s[x+1] and 4·(s[x] + s[x+1]), its left border reflected, its right one
 // and the bottom replicated; vertical ((r0 + 6·r1) + r2)/64 and (r1 + r2)/16), one pixel per
-// SSE2 register, no index table: ~2.5x faster than cv::pyrUp on cache-sized images.
+// SSE2 register (two per AVX2 register where the CPU has it), no index table: ~2.5x faster
+// than cv::pyrUp on cache-sized images.
 // Output rows 2y and 2y+1 are written to row(2y), row(2y+1) (2w pixels each), then done(y) is
 // called, so that a caller can consume them while they are in the cache.
 #if defined(__SSE2__)
@@ -35,10 +43,17 @@ void PyrUpPairs(const cv::Mat& src, Row row, Done done) {
   const __m128 seven = _mm_set1_ps(7.0f), eight = _mm_set1_ps(8.0f);
   auto horizontal = [&](int sy, float* out) {
     const float* s = src.ptr<float>(sy);
-    __m128 p = _mm_loadu_ps(s), c = _mm_loadu_ps(s + 4);
-    _mm_storeu_ps(out, _mm_add_ps(_mm_mul_ps(p, six), _mm_mul_ps(c, two)));
-    _mm_storeu_ps(out + 4, _mm_mul_ps(_mm_add_ps(p, c), four));
-    for (int x = 1; x < w - 1; ++x) {
+    {
+      const __m128 p0 = _mm_loadu_ps(s), c0 = _mm_loadu_ps(s + 4);
+      _mm_storeu_ps(out, _mm_add_ps(_mm_mul_ps(p0, six), _mm_mul_ps(c0, two)));
+      _mm_storeu_ps(out + 4, _mm_mul_ps(_mm_add_ps(p0, c0), four));
+    }
+    int x = 1;
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+    if (Avx2()) x = multiband_avx2::PyrUpHorizontal(s, w, out);
+#endif
+    __m128 p = _mm_loadu_ps(s + 4 * (x - 1)), c = _mm_loadu_ps(s + 4 * x);
+    for (; x < w - 1; ++x) {
       const __m128 q = _mm_loadu_ps(s + 4 * (x + 1));
       _mm_storeu_ps(out + 8 * x, _mm_add_ps(_mm_add_ps(p, _mm_mul_ps(c, six)), q));
       _mm_storeu_ps(out + 8 * x + 4, _mm_mul_ps(_mm_add_ps(c, q), four));
@@ -61,7 +76,14 @@ void PyrUpPairs(const cv::Mat& src, Row row, Done done) {
     const float* r2 = rows[(y + 2) % 3];
     float* d0 = row(2 * y);
     float* d1 = row(2 * y + 1);
-    for (int x = 0; x < n; x += 4) {
+    int x = 0;
+#if defined(ORTHOFUSE_AVX2_KERNELS)
+    if (Avx2()) {
+      multiband_avx2::PyrUpVertical(r0, r1, r2, n, d0, d1);
+      x = n;
+    }
+#endif
+    for (; x < n; x += 4) {
       const __m128 a = _mm_loadu_ps(r0 + x), b = _mm_loadu_ps(r1 + x), c = _mm_loadu_ps(r2 + x);
       _mm_storeu_ps(d1 + x, _mm_mul_ps(scale4, _mm_add_ps(b, c)));
       _mm_storeu_ps(d0 + x, _mm_mul_ps(scale, _mm_add_ps(_mm_add_ps(_mm_mul_ps(six, b), a), c)));

@@ -1,11 +1,17 @@
 #include "blender/multiband_tile.h"
 
 #include <cstring>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
+
+#include "blender/tiled_blender.h"
 
 namespace orthofuse {
 namespace {
@@ -250,6 +256,110 @@ TEST(MultibandTileTest, CollapseByRowsEqualsCollapse) {
     }
     EXPECT_EQ(0, std::memcmp(expected.data, actual.data, expected.total() * expected.elemSize()))
         << bands << " bands";
+  }
+}
+
+// Everything the blender computes, with the AVX2 row kernels and without, for a comparison
+// byte for byte: PyrUpExact of odd sizes, whole and coarse pyramids with band 0 in strips
+// (8-bit and float patches, odd widths for the kernels' tails, zero and negative weights),
+// and the collapse of tiles with two contributions.
+std::vector<cv::Mat> BlenderOutputs() {
+  std::vector<cv::Mat> out;
+  cv::RNG rng(11);
+  for (int t = 0; t < 20; ++t) {
+    cv::Mat src(1 + rng.uniform(0, 40), 1 + rng.uniform(0, 90), CV_32FC4);
+    rng.fill(src, cv::RNG::UNIFORM, -300.0, 300.0);
+    cv::Mat up(2 * src.rows, 2 * src.cols, CV_32FC4);
+    PyrUpExact(src, &up);
+    out.push_back(up);
+  }
+  for (int depth : {CV_8U, CV_32F}) {
+    const cv::Size size(333 + 2 * depth, 217);
+    cv::Mat bgr = Texture(size, 21);
+    if (depth == CV_32F) bgr.convertTo(bgr, CV_32FC3, 0.9, 3.3);
+    cv::Mat weight(size, CV_32FC1);
+    rng.fill(weight, cv::RNG::UNIFORM, -0.2, 1.0);  // some negative (clamped to 0)
+    weight(cv::Rect(0, 0, 40, 217)) = 0.0f;
+    weight(cv::Rect(100, 50, 7, 9)) = 1e-9f;  // below the no-data weight
+    PyramidBuilder builder;
+    for (const cv::Mat& band : builder.Build(bgr, weight, cv::Point(-37, 51), 5).bands) {
+      out.push_back(band.clone());
+    }
+    for (const cv::Mat& band : builder.BuildCoarse(bgr, weight, cv::Point(-37, 51), 5).bands) {
+      out.push_back(band.clone());
+    }
+    builder.ForEachBand0Strip([&](const Band0Strip& strip) {
+      cv::Mat band;
+      strip.Band(&band);
+      out.push_back(band);
+    });
+  }
+  for (int bands : {2, 3, 5}) {
+    MultibandTile::Options options;
+    options.num_bands = bands;
+    MultibandTile tile(options, cv::Point(256, 512));
+    const cv::Mat a = Texture(cv::Size(301, 279), 3), b = Texture(cv::Size(263, 311), 4);
+    cv::Mat wa(a.size(), CV_32FC1), wb(b.size(), CV_32FC1);
+    rng.fill(wa, cv::RNG::UNIFORM, 0.0, 1.0);
+    rng.fill(wb, cv::RNG::UNIFORM, 0.0, 2.0);
+    EXPECT_TRUE(tile.AddContribution(a, wa, cv::Point(200, 450)));
+    EXPECT_TRUE(tile.AddContribution(b, wb, cv::Point(330, 600)));
+    out.push_back(tile.Collapse());
+  }
+  // Band 0 formed where it is added (AddBand0Strip) with signs +1, +1, -1 and 0.5: the
+  // accumulators themselves, through Serialize().
+  {
+    MultibandTile tile(MultibandTile::Options(), cv::Point(0, 256));
+    const cv::Mat a = Texture(cv::Size(333, 301), 7), b = Texture(cv::Size(301, 333), 8);
+    cv::Mat wa(a.size(), CV_32FC1), wb(b.size(), CV_32FC1);
+    rng.fill(wa, cv::RNG::UNIFORM, 0.0, 1.0);
+    rng.fill(wb, cv::RNG::UNIFORM, 0.0, 1.0);
+    PyramidBuilder builder;
+    for (const auto& [patch, weight, offset, sign] :
+         {std::tuple{a, wa, cv::Point(-45, 201), 1.0}, {b, wb, cv::Point(33, 240), 1.0},
+          {b, wb, cv::Point(-20, 150), -1.0}, {a, wa, cv::Point(16, 320), 0.5}}) {
+      const ContributionPyramid& pyramid = builder.BuildCoarse(patch, weight, offset, 5);
+      tile.AddPyramid(pyramid, sign);
+      builder.ForEachBand0Strip([&](const Band0Strip& strip) {
+        tile.AddBand0Strip(strip, pyramid.region_px.tl() + cv::Point(0, strip.y), sign);
+      });
+    }
+    const std::string path = ::testing::TempDir() + "/avx2_tile.bin";
+    std::string error;
+    int64_t bytes = 0;
+    EXPECT_TRUE(tile.Serialize(path, &error, &bytes)) << error;
+    std::ifstream in(path, std::ios::binary);
+    const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    out.push_back(cv::Mat(1, static_cast<int>(data.size()), CV_8U, const_cast<char*>(data.data())).clone());
+  }
+  // The tiled blender: band 0 in strips, formed where it is added (AddBand0Strip), and the
+  // fused collapse; a keyframe added, a second one added and removed.
+  TiledBlender blender{TiledBlender::Options()};
+  const cv::Mat a = Texture(cv::Size(611, 403), 5), b = Texture(cv::Size(389, 517), 6);
+  cv::Mat wa(a.size(), CV_32FC1), wb(b.size(), CV_32FC1);
+  rng.fill(wa, cv::RNG::UNIFORM, 0.0, 1.0);
+  rng.fill(wb, cv::RNG::UNIFORM, 0.0, 1.0);
+  blender.AddKeyframe(1, a, wa, cv::Point(-131, 77));
+  blender.AddKeyframe(2, b, wb, cv::Point(97, -45));
+  blender.RemoveKeyframe(2);
+  for (const TileKey& key : blender.TakeDirtyTiles()) out.push_back(blender.CollapseTile(key.col, key.row));
+  return out;
+}
+
+TEST(MultibandTileTest, Avx2KernelsGiveTheSse2Bits) {
+  if (!multiband_internal::SetAvx2ForTesting(true)) GTEST_SKIP() << "this CPU has no AVX2";
+  const std::vector<cv::Mat> avx2 = BlenderOutputs();
+  ASSERT_TRUE(multiband_internal::SetAvx2ForTesting(false));
+  const std::vector<cv::Mat> sse2 = BlenderOutputs();
+  multiband_internal::SetAvx2ForTesting(true);
+  ASSERT_EQ(avx2.size(), sse2.size());
+  for (size_t i = 0; i < avx2.size(); ++i) {
+    ASSERT_EQ(avx2[i].size(), sse2[i].size()) << "output " << i;
+    ASSERT_EQ(avx2[i].type(), sse2[i].type()) << "output " << i;
+    for (int y = 0; y < avx2[i].rows; ++y) {
+      ASSERT_EQ(0, std::memcmp(avx2[i].ptr(y), sse2[i].ptr(y), avx2[i].cols * avx2[i].elemSize()))
+          << "output " << i << " (" << avx2[i].cols << "x" << avx2[i].rows << "), row " << y;
+    }
   }
 }
 

@@ -223,18 +223,19 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
     first = last;
   };
   if (fused) {
-    builder_.ForEachBand0Strip([&](const cv::Mat& rows, int y) {
-      const cv::Point tl(r.x, r.y + y);
+    builder_.ForEachBand0Strip([&](const Band0Strip& strip) {
+      const cv::Point tl(r.x, r.y + strip.y);
+      const int height = strip.level0.rows;
       // Band 0 covers the cores only (MultibandTile::BandMarginPx(0) = 0).
       const int first = std::max(r0, TileIndex(tl.y));
-      const int last = std::min(r1, TileIndex(tl.y + rows.rows - 1));
+      const int last = std::min(r1, TileIndex(tl.y + height - 1));
       for (int row = first; row <= last; ++row) {
         for (int col = c0; col <= c1; ++col) {
           // Resident (just used) unless the budget spilled it since: then restored.
           MultibandTile* tile = tiles_.Get(TileKey{col, row});
           if (!tile) continue;
-          tile->AddToBand(0, rows, tl, sign);
-          if (collapse) collapse_rows(tile, col, row, tl.y + rows.rows);
+          tile->AddBand0Strip(strip, tl, sign);
+          if (collapse) collapse_rows(tile, col, row, tl.y + height);
         }
       }
     });
