@@ -18,6 +18,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -451,12 +452,15 @@ int RunOpenCvIncremental(const Setup& s, std::vector<int> ks) {
 // keyframe the least thread CPU time over the repetitions is kept: on this shared machine
 // other processes only ever add to a step, so the minimum is the figure least disturbed by
 // them (compare two builds with it; the first keyframe of each repetition creates all its
-// tiles).
+// tiles). The first repetition is also the process's cold start (buffers and pages touched
+// for the first time); cpu_ms_median_all, the median over every step, includes it.
+// BENCH_VERBOSE=1 prints every step with its page faults.
 int RunOrthofuseRepeat(const std::string& patches, int first, int n, int reps) {
   cv::setNumThreads(1);
   std::vector<Patch> in;
   for (int i = first; i < first + n; ++i) in.push_back(ReadPatch(PatchPath(patches, i)));
-  std::vector<double> best(in.size(), 1e30);
+  std::vector<double> best(in.size(), 1e30), all;
+  const bool verbose = std::getenv("BENCH_VERBOSE") != nullptr;  // every step of every repetition
   for (int r = 0; r < reps; ++r) {
     TiledBlender::Options options;
     options.keep_keyframes = false;
@@ -465,17 +469,31 @@ int RunOrthofuseRepeat(const std::string& patches, int first, int n, int reps) {
     TiledBlender blender(options);
     std::map<TileKey, cv::Mat> mosaic;
     for (size_t i = 0; i < in.size(); ++i) {
+      rusage ru0{}, ru1{};
+      getrusage(RUSAGE_THREAD, &ru0);
       const double c0 = ThreadCpuMs();
       blender.AddKeyframe(static_cast<int64_t>(i), in[i].bgr, in[i].weight, in[i].offset);
       for (const TileKey& key : blender.TakeDirtyTiles()) mosaic[key] = blender.CollapseTile(key.col, key.row);
       benchmark::ClobberMemory();
-      best[i] = std::min(best[i], ThreadCpuMs() - c0);
+      const double ms = ThreadCpuMs() - c0;
+      best[i] = std::min(best[i], ms);
+      all.push_back(ms);
+      getrusage(RUSAGE_THREAD, &ru1);
+      if (verbose) {
+        std::printf("bench: rep %d keyframe %d cpu_ms=%.1f page_faults=%ld\n", r, first + static_cast<int>(i),
+                    ms, ru1.ru_minflt - ru0.ru_minflt);
+      }
     }
+  }
+  for (size_t i = 0; i < in.size(); ++i) {
+    std::printf("bench: keyframe %d min_cpu_ms=%.1f patch=%dx%d\n", first + static_cast<int>(i), best[i],
+                in[i].bgr.cols, in[i].bgr.rows);
   }
   Say("keyframes", static_cast<double>(in.size()));
   Say("reps", reps);
   Say("min_cpu_ms_median", Quantile(best, 0.5));  // per keyframe: min over the repetitions
   Say("min_cpu_ms_mean", Sum(best) / static_cast<double>(best.size()));
+  Say("cpu_ms_median_all", Quantile(all, 0.5));  // over every keyframe of every repetition
   return 0;
 }
 
