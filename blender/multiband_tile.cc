@@ -282,8 +282,19 @@ void BandPass(const cv::Mat& gauss, const cv::Mat* up, cv::Mat* filled, cv::Mat*
 #endif
 }
 
+// *acc += sign × in (exact for sign ±1: cv::add / cv::subtract).
+void AddScaled(const cv::Mat& in, double sign, cv::Mat* acc) {
+  if (sign == 1.0) {
+    cv::add(*acc, in, *acc);
+  } else if (sign == -1.0) {
+    cv::subtract(*acc, in, *acc);
+  } else {
+    cv::scaleAdd(in, sign, *acc, *acc);
+  }
+}
+
 // acc += sign × the band of BandPassRow() over n pixels, bit for bit as computing the band
-// and adding it with cv::add / cv::subtract / cv::scaleAdd.
+// and adding it with AddScaled().
 void AccumulateBandRow(const float* g, const float* u, float* acc, int n, double sign) {
   int x = 0;
 #if defined(ORTHOFUSE_AVX2_KERNELS)
@@ -295,14 +306,8 @@ void AccumulateBandRow(const float* g, const float* u, float* acc, int n, double
   thread_local std::vector<float> band;
   band.resize(4 * static_cast<size_t>(n - x));
   BandPassRow(g + 4 * x, u ? u + 4 * x : nullptr, nullptr, band.data(), n - x, false);
-  cv::Mat a(1, n - x, CV_32FC4, acc + 4 * x), in(1, n - x, CV_32FC4, band.data());
-  if (sign == 1.0) {
-    cv::add(a, in, a);
-  } else if (sign == -1.0) {
-    cv::subtract(a, in, a);
-  } else {
-    cv::scaleAdd(in, sign, a, a);
-  }
+  cv::Mat a(1, n - x, CV_32FC4, acc + 4 * x);
+  AddScaled(cv::Mat(1, n - x, CV_32FC4, band.data()), sign, &a);
 }
 
 // dst = (src.bgr / src.w, 0) where src.w > kTinyWeight, else 0; plus `add` if given (all
@@ -748,14 +753,7 @@ void MultibandTile::AddToBand(int b, const cv::Mat& rows, cv::Point tl_px, doubl
   const cv::Rect common = ext & src;
   if (common.empty()) return;
   cv::Mat acc = acc_[b](common - ext.tl());
-  const cv::Mat in = rows(common - src.tl());
-  if (sign == 1.0) {
-    cv::add(acc, in, acc);
-  } else if (sign == -1.0) {
-    cv::subtract(acc, in, acc);
-  } else {
-    cv::scaleAdd(in, sign, acc, acc);
-  }
+  AddScaled(rows(common - src.tl()), sign, &acc);
 }
 
 void MultibandTile::AddBand0Strip(const Band0Strip& strip, cv::Point tl_px, double sign) {

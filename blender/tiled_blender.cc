@@ -240,10 +240,15 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
       }
     });
   }
-  if (collapse) {  // what no strip reached
-    for (const TileKey& key : touched) {
-      const MultibandTile* tile = tiles_.Get(key);
-      if (tile) collapse_rows(tile, key.col, key.row, (key.row + 1) * s);
+  if (collapse) {  // what no strip reached: first the tiles already begun, whose column's
+    // band 1 is still the one they began with, then those no strip reached at all (tiles the
+    // patch touches only through their coarse bands' margins), which replace it.
+    for (const bool begun : {true, false}) {
+      for (const TileKey& key : touched) {
+        if ((done[static_cast<size_t>(key.row - r0) * cols + (key.col - c0)] > 0) != begun) continue;
+        const MultibandTile* tile = tiles_.Get(key);
+        if (tile) collapse_rows(tile, key.col, key.row, (key.row + 1) * s);
+      }
     }
   }
   if (sign < 0) {  // tiles left without any contribution are dropped

@@ -294,6 +294,15 @@ TEST(TiledBlenderTest, FusedCollapseIsTheTilesCollapse) {
   cv::Mat float_bgr;
   patches[1].bgr.convertTo(float_bgr, CV_32FC3, 1.0, 0.5);
   patches[1].bgr = float_bgr;
+  // A patch whose region starts at a tile row (the row above is touched only through its
+  // coarse bands' margins, no strip reaches it) and ends inside a tile row (begun by the
+  // strips, finished after them): both finished after the strips, in the same columns.
+  {
+    const cv::Size size(700, 200);
+    Patch p{Texture(size, 9, 20.0), cv::Mat(size, CV_32FC1), cv::Point(40, 256 + 70)};
+    cv::randu(p.weight, 0.2, 1.0);
+    patches.push_back(p);
+  }
   for (int bands : {2, 3, 5}) {
     TiledBlender::Options options;
     options.tile.num_bands = bands;
