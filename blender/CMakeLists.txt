@@ -7,6 +7,8 @@ orthofuse_add_library(
     gdal_env.cc
     geotiff_io.cc
     orthorectifier.cc
+    collapsed_tile_pool.cc
+    multiband_kernels.cc
     multiband_tile.cc
     raster_eval.cc
     raster_eval_metrics.cc

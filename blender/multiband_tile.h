@@ -64,11 +64,6 @@ cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands);
 // cache-sized images), everything else goes to cv::pyrUp. Exposed for its test.
 void PyrUpExact(const cv::Mat& src, cv::Mat* dst);
 
-namespace multiband_internal {
-// Tests only: turns the AVX2 row kernels on or off (they are on where the CPU has AVX2).
-// Returns false, changing nothing, if they cannot be turned on here. Not thread-safe.
-bool SetAvx2ForTesting(bool on);
-}  // namespace multiband_internal
 
 // Rows of band 0 as PyramidBuilder::ForEachBand0Strip() hands them out: the level-0 rows
 // and the upsampled colour of band 1 they are formed from (views, valid during the call),
@@ -127,15 +122,6 @@ class PyramidBuilder {
   cv::Mat filled1_;                       // BuildCoarse: the filled colour of band 1
 };
 
-// A fresh size x size CV_8UC4 image (contents undefined) for a collapsed tile. Its buffer
-// does not go back to the heap when the last copy of the Mat is released: it is kept (up
-// to 64 MiB of them, process-wide) for the next call. Collapsed tiles are handed to
-// writers, listeners and other threads, and come and go by the hundred per keyframe; from
-// the heap each one was a fresh 256 KiB mapping, i.e. 64 page faults (~20 % of a 1080p
-// keyframe's blend, docs/benchmarks.md "Blender"). Thread-safe.
-cv::Mat NewCollapsedTile(int size);
-// Bytes of the buffers NewCollapsedTile() keeps for reuse right now (the budget counts them).
-size_t KeptCollapsedTileBytes();
 
 // Accumulators of one tile: a tile_size_px square core at `origin_px`, each band with the
 // margin its collapse reads (BandMarginPx).

@@ -1,13 +1,14 @@
 #pragma once
 
 // PyrUpPairs(): cv::pyrUp of CV_32FC4 in SSE2, bit for bit, whose output rows a caller can
-// consume two at a time. Internal to blender/multiband_tile.cc (tested there through
-// PyrUpExact()).
+// consume two at a time. Internal to the blender (tested through PyrUpExact()).
 
 #include <algorithm>
 #include <vector>
 
 #include <opencv2/core.hpp>
+
+#include "blender/multiband_kernels.h"
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -18,9 +19,6 @@
 
 namespace orthofuse {
 namespace multiband_internal {
-
-// True when the AVX2 row kernels are in use (the CPU has AVX2, unless a test said otherwise).
-bool Avx2();
 
 // cv::pyrUp of a CV_32FC4 image (w, h >= 2) into one exactly twice its size, bit for bit:
 // the same float operations in the same order as OpenCV 4's pyrUp_ (horizontal pass

@@ -13,6 +13,8 @@
 #include <Eigen/Dense>
 #include <glog/logging.h>
 
+#include "blender/collapsed_tile_pool.h"
+
 namespace orthofuse {
 namespace {
 
