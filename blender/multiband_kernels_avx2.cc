@@ -95,31 +95,35 @@ inline __m256 BandPair(__m256 gv, __m256 uv, __m256 tiny, __m256* filled) {
 }
 }  // namespace
 
-int BandPass(const float* g, const float* u, float* f, float* o, int n, float tiny) {
+namespace {
+// The band pass over pixel pairs [0, n - n % 2): store(x, band, filled) for each.
+template <typename Store>
+int BandPairs(const float* g, const float* u, int n, float tiny, Store store) {
   const __m256 t = _mm256_set1_ps(tiny);
   int x = 0;
   for (; x + 2 <= n; x += 2) {
     const __m256 uv = u ? _mm256_loadu_ps(u + 4 * x) : _mm256_setzero_ps();
     __m256 filled;
     const __m256 band = BandPair(_mm256_loadu_ps(g + 4 * x), uv, t, &filled);
-    if (f) _mm256_storeu_ps(f + 4 * x, filled);
-    _mm256_storeu_ps(o + 4 * x, band);
+    store(x, band, filled);
   }
   return x;
+}
+}  // namespace
+
+int BandPass(const float* g, const float* u, float* f, float* o, int n, float tiny) {
+  return BandPairs(g, u, n, tiny, [&](int x, __m256 band, __m256 filled) {
+    if (f) _mm256_storeu_ps(f + 4 * x, filled);
+    _mm256_storeu_ps(o + 4 * x, band);
+  });
 }
 
 int BandPassAccumulate(const float* g, const float* u, float* acc, int n, bool subtract,
                        float tiny) {
-  const __m256 t = _mm256_set1_ps(tiny);
-  int x = 0;
-  for (; x + 2 <= n; x += 2) {
-    const __m256 uv = u ? _mm256_loadu_ps(u + 4 * x) : _mm256_setzero_ps();
-    __m256 filled;
-    const __m256 band = BandPair(_mm256_loadu_ps(g + 4 * x), uv, t, &filled);
+  return BandPairs(g, u, n, tiny, [&](int x, __m256 band, __m256) {
     const __m256 a = _mm256_loadu_ps(acc + 4 * x);
     _mm256_storeu_ps(acc + 4 * x, subtract ? _mm256_sub_ps(a, band) : _mm256_add_ps(a, band));
-  }
-  return x;
+  });
 }
 
 int Normalise(const float* s, const float* a, int n, float* d, float tiny) {
