@@ -77,7 +77,6 @@ bool ValidPatch(const cv::Mat& bgr, const cv::Mat& weight, int num_bands) {
 
 void PyrUpExact(const cv::Mat& src, cv::Mat* dst) { PyrUp4(src, dst); }
 
-
 cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands) {
   // Aligning to q = 2^(B-1) makes every band an exact halving on the global band grid. The
   // margin keeps the coarse weight tails (they spread < 2 coarse px past the patch) plus a

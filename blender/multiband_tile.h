@@ -64,7 +64,6 @@ cv::Rect ContributionRegion(cv::Size size, cv::Point offset_px, int num_bands);
 // cache-sized images), everything else goes to cv::pyrUp. Exposed for its test.
 void PyrUpExact(const cv::Mat& src, cv::Mat* dst);
 
-
 // Rows of band 0 as PyramidBuilder::ForEachBand0Strip() hands them out: the level-0 rows
 // and the upsampled colour of band 1 they are formed from (views, valid during the call),
 // so that each band-0 pixel is formed where it is added (MultibandTile::AddBand0Strip).
@@ -121,7 +120,6 @@ class PyramidBuilder {
   cv::Rect inner_;                        // the patch inside region_px (region px)
   cv::Mat filled1_;                       // BuildCoarse: the filled colour of band 1
 };
-
 
 // Accumulators of one tile: a tile_size_px square core at `origin_px`, each band with the
 // margin its collapse reads (BandMarginPx).

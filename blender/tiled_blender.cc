@@ -210,13 +210,19 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
   std::vector<cv::Mat> band1(collapse ? cols : 0);
   if (band1_slots_.size() < band1.size()) band1_slots_.resize(band1.size());
   // Collapses tile (col, row)'s core rows below mosaic row `upto_px` not yet collapsed, if
-  // there are kCollapseRows of them or they end the core. One tile per column is in progress
-  // at a time (strips go down), so band 1 is kept per column.
+  // there are kCollapseRows of them or they end the core. Only the strips leave a tile part
+  // collapsed, and they begin at most one tile per column at a time (they go down), so band 1
+  // of a begun tile is kept per column; a tile collapsed whole in one call needs no slot.
   auto collapse_rows = [&](const MultibandTile* tile, int col, int row, int upto_px) {
     int& first = done[static_cast<size_t>(row - r0) * cols + (col - c0)];
     const int last = std::clamp(upto_px - row * s, 0, s);
     if (last <= first || (last < s && last - first < kCollapseRows)) return;
     cv::Mat& bgra = collapsed_[TileKey{col, row}];
+    if (first == 0 && last == s) {
+      bgra = tile->Collapse(&collapse_buffers_);
+      first = last;
+      return;
+    }
     if (first == 0) {
       bgra = NewCollapsedTile(s);
       band1[col - c0] = tile->CollapseCoarse(&collapse_buffers_, &band1_slots_[col - c0]);
@@ -242,15 +248,11 @@ std::vector<TileKey> TiledBlender::Apply(const CachedKeyframe& keyframe, double 
       }
     });
   }
-  if (collapse) {  // what no strip reached: first the tiles already begun, whose column's
-    // band 1 is still the one they began with, then those no strip reached at all (tiles the
-    // patch touches only through their coarse bands' margins), which replace it.
-    for (const bool begun : {true, false}) {
-      for (const TileKey& key : touched) {
-        if ((done[static_cast<size_t>(key.row - r0) * cols + (key.col - c0)] > 0) != begun) continue;
-        const MultibandTile* tile = tiles_.Get(key);
-        if (tile) collapse_rows(tile, key.col, key.row, (key.row + 1) * s);
-      }
+  if (collapse) {  // what no strip reached (tiles the patch touches only through their
+    // coarse bands' margins are collapsed whole here)
+    for (const TileKey& key : touched) {
+      const MultibandTile* tile = tiles_.Get(key);
+      if (tile) collapse_rows(tile, key.col, key.row, (key.row + 1) * s);
     }
   }
   if (sign < 0) {  // tiles left without any contribution are dropped
