@@ -153,10 +153,10 @@ SyncEval ReadSync(const EvalInputs& in) {
   return s;
 }
 
-TrajectoryEval EvaluateKeyframes(const EvalInputs& in) {
+TrajectoryEval EvaluateKeyframes(const EvalInputs& in, const std::vector<TruthPoseRow>& truth_rows) {
   const LocalEnu enu(ReadWorldOrigin(in.scenario));
   std::vector<TimedPose> truth;
-  for (const TruthPoseRow& r : ReadTruthPosesCsv(in.poses.string())) truth.push_back(r.pose);
+  for (const TruthPoseRow& r : truth_rows) truth.push_back(r.pose);
   std::vector<TimedPose> estimate;
   for (const KeyframeRow& k : ReadKeyframesCsv(in.keyframes.string())) {
     const Eigen::Vector3d p = enu.Forward(Geodetic{k.lat_deg, k.lon_deg, k.alt_m});
@@ -167,6 +167,104 @@ TrajectoryEval EvaluateKeyframes(const EvalInputs& in) {
     LOG(WARNING) << in.keyframes << ": no keyframe time falls inside truth/poses.csv's span";
   }
   return e;
+}
+
+// The errors outside and inside the simulated GPS log's dropouts (issue 6: "survives a 60 s
+// outage ... with the same targets outside the outage").
+struct OutageEval {
+  std::vector<std::pair<TimestampNs, TimestampNs>> spans_ns;  // truth clock (poses.csv)
+  TimestampNs first_frame_ns = 0;                              // the truth's first pose
+  bool has_keyframes = false, has_mosaic = false;
+  ErrorStats keyframes_outside, keyframes_inside;    // 3-D position error, metres
+  ErrorStats horizontal_outside, horizontal_inside;  // metres
+  // Per valid patch |global + local shift| (the terms of abs_rmse_m), metres; a patch is
+  // "inside" when the truth camera that passed nearest above its centre flew in a dropout.
+  ErrorStats mosaic_outside, mosaic_inside;
+  std::string mosaic_note;  // why the mosaic was not split, "" when it was
+
+  bool Inside(TimestampNs t) const {
+    for (const auto& [a, b] : spans_ns)
+      if (t >= a && t < b) return true;
+    return false;
+  }
+};
+
+// gps.dropouts of the scenario (seconds since the log start, which is gps.lead_s before the
+// first frame: docs/simulator.md) as spans of the truth clock; empty without dropouts.
+std::vector<std::pair<TimestampNs, TimestampNs>> ReadGpsDropouts(const fs::path& scenario,
+                                                                 TimestampNs first_frame_ns) {
+  std::vector<std::pair<TimestampNs, TimestampNs>> spans;
+  if (!IsFile(scenario)) return spans;
+  const ConfigNode gps = ConfigNode::LoadFile(scenario.string()).Section("gps");
+  std::vector<double> dropouts;
+  double lead_s = 0.0;
+  if (gps.Has("dropouts")) gps.Get("dropouts", &dropouts);
+  if (dropouts.empty()) return spans;
+  if (dropouts.size() % 2 != 0) gps.Fail("dropouts", "needs start, end pairs");
+  if (!gps.Has("lead_s")) gps.Fail("lead_s", "missing (needed to place the dropouts on the video clock)");
+  gps.Get("lead_s", &lead_s);
+  for (size_t i = 0; i + 1 < dropouts.size(); i += 2) {
+    spans.emplace_back(first_frame_ns + SecondsToNs(dropouts[i] - lead_s),
+                       first_frame_ns + SecondsToNs(dropouts[i + 1] - lead_s));
+  }
+  return spans;
+}
+
+OutageEval EvaluateOutages(const EvalInputs& in, const std::vector<TruthPoseRow>& truth,
+                           const std::optional<MosaicEval>& mosaic,
+                           const std::optional<TrajectoryEval>& trajectory) {
+  OutageEval o;
+  if (truth.empty()) return o;
+  o.first_frame_ns = truth.front().pose.t_ns;
+  o.spans_ns = ReadGpsDropouts(in.scenario, o.first_frame_ns);
+  if (o.spans_ns.empty()) return o;
+  if (trajectory) {
+    std::vector<double> out3, in3, out_h, in_h;
+    for (const KeyframeError& k : trajectory->per_keyframe) {
+      const bool inside = o.Inside(k.t_v_ns);
+      (inside ? in3 : out3).push_back(k.position_error_m.norm());
+      (inside ? in_h : out_h).push_back(k.position_error_m.head<2>().norm());
+    }
+    o.has_keyframes = true;
+    o.keyframes_outside = ErrorStats::Of(out3);
+    o.keyframes_inside = ErrorStats::Of(in3);
+    o.horizontal_outside = ErrorStats::Of(out_h);
+    o.horizontal_inside = ErrorStats::Of(in_h);
+  }
+  if (!mosaic) return o;
+  // The truth cameras on the ortho's grid (the simulator writes it in truth.map_epsg).
+  const ConfigNode root = ConfigNode::LoadFile(in.scenario.string());
+  int epsg = 0;
+  if (root.Has("truth")) root.Section("truth").Get("map_epsg", &epsg);
+  if (epsg == 0) {
+    o.mosaic_note = "no truth.map_epsg in " + in.scenario.string() + ": mosaic not split";
+    return o;
+  }
+  const UtmProjection utm = UtmProjection::FromEpsg(epsg);
+  const std::array<double, 6>& gt = mosaic->truth_geotransform;
+  std::vector<Eigen::Vector2d> cameras;
+  std::vector<bool> camera_inside;
+  for (const TruthPoseRow& r : truth) {
+    Eigen::Vector2d en;
+    if (!utm.TryForward(LatLon{r.lat_deg, r.lon_deg}, &en)) continue;
+    cameras.push_back(en);
+    camera_inside.push_back(o.Inside(r.pose.t_ns));
+  }
+  std::vector<double> out_m, in_m;
+  for (const PatchShift& p : mosaic->patches) {
+    if (!p.valid || cameras.empty()) continue;
+    const double cx = p.rect_px.x + 0.5 * p.rect_px.width, cy = p.rect_px.y + 0.5 * p.rect_px.height;
+    const Eigen::Vector2d c(gt[0] + cx * gt[1] + cy * gt[2], gt[3] + cx * gt[4] + cy * gt[5]);
+    size_t nearest = 0;
+    for (size_t i = 1; i < cameras.size(); ++i)
+      if ((cameras[i] - c).squaredNorm() < (cameras[nearest] - c).squaredNorm()) nearest = i;
+    const cv::Point2d a = mosaic->abs_shift_px + p.shift_px;
+    (camera_inside[nearest] ? in_m : out_m).push_back(std::hypot(a.x, a.y) * mosaic->gsd_m);
+  }
+  o.has_mosaic = true;
+  o.mosaic_outside = ErrorStats::Of(out_m);
+  o.mosaic_inside = ErrorStats::Of(in_m);
+  return o;
 }
 
 void WriteMosaicJson(const MosaicEval& m, JsonWriter* j) {
@@ -233,6 +331,30 @@ void WriteTrajectoryJson(const TrajectoryEval& t, JsonWriter* j) {
   j->Close();
 }
 
+void WriteOutagesJson(const OutageEval& o, JsonWriter* j) {
+  j->Open("gps_outages");
+  j->Int("spans_count", static_cast<int64_t>(o.spans_ns.size()));
+  for (size_t i = 0; i < o.spans_ns.size(); ++i) {
+    j->Num("span" + std::to_string(i) + "_start_s", NsToSeconds(o.spans_ns[i].first));
+    j->Num("span" + std::to_string(i) + "_end_s", NsToSeconds(o.spans_ns[i].second));
+  }
+  if (o.has_keyframes) {
+    j->Int("keyframes_outside_count", o.keyframes_outside.count);
+    j->Num("abs_position_outside_rmse_m", o.keyframes_outside.count ? o.keyframes_outside.rmse : NAN);
+    j->Num("abs_horizontal_outside_rmse_m", o.horizontal_outside.count ? o.horizontal_outside.rmse : NAN);
+    j->Int("keyframes_inside_count", o.keyframes_inside.count);
+    j->Num("abs_position_inside_rmse_m", o.keyframes_inside.count ? o.keyframes_inside.rmse : NAN);
+    j->Num("abs_horizontal_inside_rmse_m", o.horizontal_inside.count ? o.horizontal_inside.rmse : NAN);
+  }
+  if (o.has_mosaic) {
+    j->Int("mosaic_patches_outside_count", o.mosaic_outside.count);
+    j->Num("mosaic_abs_outside_rmse_m", o.mosaic_outside.count ? o.mosaic_outside.rmse : NAN);
+    j->Int("mosaic_patches_inside_count", o.mosaic_inside.count);
+    j->Num("mosaic_abs_inside_rmse_m", o.mosaic_inside.count ? o.mosaic_inside.rmse : NAN);
+  }
+  j->Close();
+}
+
 void WriteSyncJson(const SyncEval& s, JsonWriter* j) {
   j->Open("sync");
   j->Num("t_vg_estimate_s", s.estimate_s);
@@ -294,7 +416,7 @@ void PlotTrajectory(const TrajectoryEval& t, const fs::path& out_dir) {
 }
 
 void PrintSummary(const EvalInputs& in, const std::optional<MosaicEval>& m,
-                  const std::optional<TrajectoryEval>& t, const SyncEval& s) {
+                  const std::optional<TrajectoryEval>& t, const SyncEval& s, const OutageEval& o) {
   std::printf("orthofuse eval: %s\n", in.out_dir.string().c_str());
   if (m) {
     std::printf("  mosaic      %s (%dx%d on the truth grid, %.3f m/px)\n", in.mosaic.string().c_str(),
@@ -330,6 +452,24 @@ void PrintSummary(const EvalInputs& in, const std::optional<MosaicEval>& m,
   } else {
     std::printf("  keyframes   no keyframes.csv in the result: skipped\n");
   }
+  if (!o.spans_ns.empty()) {
+    std::printf("  GPS outages");
+    for (const auto& [a, b] : o.spans_ns) {
+      std::printf(" %.1f-%.1f s", NsToSeconds(a - o.first_frame_ns), NsToSeconds(b - o.first_frame_ns));
+    }
+    std::printf(" after the first frame (scenario gps.dropouts)\n");
+    if (o.has_keyframes) {
+      std::printf("  outside     keyframes abs rmse %.3f m (horizontal %.3f) over %d; inside %.3f m over %d\n",
+                  o.keyframes_outside.rmse, o.horizontal_outside.rmse, o.keyframes_outside.count,
+                  o.keyframes_inside.rmse, o.keyframes_inside.count);
+    }
+    if (o.has_mosaic) {
+      std::printf("  outside     mosaic abs rmse %.3f m over %d patches; inside %.3f m over %d\n",
+                  o.mosaic_outside.rmse, o.mosaic_outside.count, o.mosaic_inside.rmse, o.mosaic_inside.count);
+    } else if (!o.mosaic_note.empty()) {
+      std::printf("  outside     %s\n", o.mosaic_note.c_str());
+    }
+  }
   if (std::isfinite(s.estimate_s)) {
     std::printf("  time offset t_vg %.4f s, truth %.4f s, error %+.4f s\n", s.estimate_s, s.truth_s,
                 s.estimate_s - s.truth_s);
@@ -344,9 +484,12 @@ int RunEval(const EvalArgs& args) {
   std::optional<MosaicEval> mosaic;
   const MosaicEvalOptions mosaic_options;
   if (!in.mosaic.empty()) mosaic = EvaluateMosaic(in.mosaic.string(), in.ortho.string(), mosaic_options);
+  std::vector<TruthPoseRow> truth_poses;
+  if (IsFile(in.poses)) truth_poses = ReadTruthPosesCsv(in.poses.string());
   std::optional<TrajectoryEval> trajectory;
-  if (!in.keyframes.empty()) trajectory = EvaluateKeyframes(in);
+  if (!in.keyframes.empty()) trajectory = EvaluateKeyframes(in, truth_poses);
   const SyncEval sync = ReadSync(in);
+  const OutageEval outages = EvaluateOutages(in, truth_poses, mosaic, trajectory);
 
   JsonWriter j;
   j.Open();
@@ -356,6 +499,7 @@ int RunEval(const EvalArgs& args) {
   if (mosaic) WriteMosaicJson(*mosaic, &j);
   if (trajectory) WriteTrajectoryJson(*trajectory, &j);
   if (!in.sync.empty()) WriteSyncJson(sync, &j);
+  if (!outages.spans_ns.empty()) WriteOutagesJson(outages, &j);
   j.Close();
   const fs::path json = in.out_dir / "eval.json";
   std::ofstream out(json);
@@ -364,7 +508,7 @@ int RunEval(const EvalArgs& args) {
 
   if (mosaic) PlotShiftField(*mosaic, mosaic_options, in.out_dir / "eval_shift_field.png");
   if (trajectory) PlotTrajectory(*trajectory, in.out_dir);
-  PrintSummary(in, mosaic, trajectory, sync);
+  PrintSummary(in, mosaic, trajectory, sync, outages);
   return 0;
 }
 

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -54,7 +55,12 @@ class EvalCommandTest : public ::testing::Test {
     testing::WriteFile(result_ + "/sync.json", "{\"t_vg_s\": 0.40, \"t_vg_sigma_s\": 0.01}\n");
   }
 
-  void WritePoses() {
+  // 20 s of truth at 10 Hz along `path` (ENU about kOrigin); a keyframe every second, at
+  // t = 0.5, 1.5, ..., `keyframe_east_m(t)` east of the truth.
+  void WritePoses(
+      const std::function<Eigen::Vector3d(double)>& path =
+          [](double t) { return Eigen::Vector3d(6.0 * t, 20.0 * std::sin(0.2 * t), 80.0 + t); },
+      const std::function<double(double)>& keyframe_east_m = [](double) { return 1.0; }) {
     const LocalEnu enu(kOrigin);
     std::ostringstream truth, kf;
     truth << "time,x_east,y_north,z_up,qw,qx,qy,qz,lat,lon,alt\n";
@@ -63,12 +69,12 @@ class EvalCommandTest : public ::testing::Test {
     kf.precision(12);
     for (int i = 0; i <= 200; ++i) {
       const double t = 0.1 * i;
-      const Eigen::Vector3d p(6.0 * t, 20.0 * std::sin(0.2 * t), 80.0 + t);
+      const Eigen::Vector3d p = path(t);
       const Geodetic g = enu.Reverse(p);
       truth << t << "," << p.x() << "," << p.y() << "," << p.z() << ",0,1,0,0," << g.lat_deg
             << "," << g.lon_deg << "," << g.alt_m << "\n";
       if (i % 10 == 5) {
-        const Geodetic k = enu.Reverse(p + Eigen::Vector3d(1.0, 0.0, 0.0));
+        const Geodetic k = enu.Reverse(p + Eigen::Vector3d(keyframe_east_m(t), 0.0, 0.0));
         kf << t << "," << k.lat_deg << "," << k.lon_deg << "," << k.alt_m << ",0,1,0,0\n";
       }
     }
@@ -132,6 +138,52 @@ TEST_F(EvalCommandTest, LocalDistortionReachesTheJson) {
   EXPECT_NEAR(JsonNumber(json, "local_max_px"), 3.0, 0.2);
   EXPECT_NEAR(JsonNumber(json, "abs_shift_m"), 0.0, 0.02);
   EXPECT_FALSE(cv::imread(dir_ + "/out/eval_shift_field.png").empty());
+}
+
+// A GPS dropout splits the errors: keyframes and mosaic patches flown inside it are scored
+// apart from the rest. The flight goes east over the ortho; the dropout covers t in [10, 21) s
+// of the truth clock (dropouts are seconds since the log start, lead_s = 5 s before the first
+// frame). Keyframes are 1 m off outside it and 3 m inside; the mosaic's eastern half, flown
+// after t = 9.3 s, is 3 px (0.3 m) off.
+TEST_F(EvalCommandTest, GpsOutageSplitsKeyframesAndMosaic) {
+  const UtmProjection utm = UtmProjection::FromEpsg(32649);
+  Eigen::Vector2d origin_en;
+  ASSERT_TRUE(utm.TryForward(LatLon{kOrigin.lat_deg, kOrigin.lon_deg}, &origin_en));
+  WritePoses([](double t) { return Eigen::Vector3d(6.0 * t, 0.0, 80.0); },
+             [](double t) { return t >= 10.0 ? 3.0 : 1.0; });
+  testing::WriteFile(flight_ + "/truth/scenario.yaml",
+                     "world: {origin_lat_deg: 27.08, origin_lon_deg: 112.78, origin_alt_m: 50}\n"
+                     "gps: {t_vg_s: 0.25, lead_s: 5, dropouts: [15, 26]}\n"
+                     "truth: {map_epsg: 32649}\n");
+  ProceduralGroundOptions o;
+  o.width_px = 512;
+  o.height_px = 384;
+  o.seed = 3;
+  cv::Mat ground = MakeProceduralGround(o), moved;
+  const RasterGrid grid{32649, origin_en.x() + 30.0, origin_en.y() + 19.2, 0.1, 512, 384};
+  WriteGeoTiff(flight_ + "/truth/ortho.tif", ground, grid);
+  const cv::Mat m = (cv::Mat_<double>(2, 3) << 1, 0, 3, 0, 1, 0);
+  cv::warpAffine(ground, moved, m, ground.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  moved(cv::Rect(256, 0, 256, 384)).copyTo(ground(cv::Rect(256, 0, 256, 384)));
+  WriteGeoTiff(result_ + "/mosaic.tif", ground, grid);
+  ASSERT_EQ(RunEval(Args()), 0);
+  const std::string json = ReadText(dir_ + "/out/eval.json");
+  EXPECT_EQ(JsonNumber(json, "spans_count"), 1) << json;
+  EXPECT_NEAR(JsonNumber(json, "span0_start_s"), 10.0, 1e-9);
+  EXPECT_NEAR(JsonNumber(json, "span0_end_s"), 21.0, 1e-9);
+  EXPECT_EQ(JsonNumber(json, "keyframes_outside_count"), 10);
+  EXPECT_EQ(JsonNumber(json, "keyframes_inside_count"), 10);
+  EXPECT_NEAR(JsonNumber(json, "abs_horizontal_outside_rmse_m"), 1.0, 1e-3);
+  EXPECT_NEAR(JsonNumber(json, "abs_horizontal_inside_rmse_m"), 3.0, 1e-3);
+  EXPECT_EQ(JsonNumber(json, "mosaic_patches_outside_count"), 6);
+  EXPECT_EQ(JsonNumber(json, "mosaic_patches_inside_count"), 6);
+  EXPECT_NEAR(JsonNumber(json, "mosaic_abs_outside_rmse_m"), 0.0, 0.03);
+  EXPECT_NEAR(JsonNumber(json, "mosaic_abs_inside_rmse_m"), 0.3, 0.03);
+}
+
+TEST_F(EvalCommandTest, NoDropoutsNoOutageSection) {
+  ASSERT_EQ(RunEval(Args()), 0);
+  EXPECT_EQ(ReadText(dir_ + "/out/eval.json").find("gps_outages"), std::string::npos);
 }
 
 void ExpectInputError(const EvalArgs& args, const std::string& needle) {

@@ -335,6 +335,7 @@ MosaicEval EvaluateMosaic(const std::string& mosaic_path, const std::string& tru
   e.width_px = truth.grid.width;
   e.height_px = truth.grid.height;
   e.gsd_m = 0.5 * (truth.px_x_m + truth.px_y_m);
+  e.truth_geotransform = truth.grid.gt;
 
   Grid mgrid;
   GDALDatasetUniquePtr mosaic = OpenGeoRaster(mosaic_path, "mosaic", &mgrid);

@@ -2,6 +2,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,9 @@ struct MosaicEval {
   int width_px = 0;        // truth grid
   int height_px = 0;
   double gsd_m = 0.0;      // truth pixel size (mean of x and y), metres
+  // GDAL geotransform of the truth grid: pixel (x, y) -> truth CRS (x = gt[0] + x gt[1] + y gt[2],
+  // y = gt[3] + x gt[4] + y gt[5]), e.g. to place `patches` on the ground.
+  std::array<double, 6> truth_geotransform{};
 
   double footprint_area_m2 = 0.0;
   double covered_area_m2 = 0.0;           // covered and inside the footprint

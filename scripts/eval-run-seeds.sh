@@ -11,6 +11,8 @@
 #   scripts/eval-run-seeds.sh OUT [SEEDS]          (SEEDS default "1 2 3 4 5")
 #   STRIDE=3 SETS="gps.bias_walk_m=0" ORTHOFUSE_BIN=path/to/orthofuse scripts/eval-run-seeds.sh /tmp/seeds
 #   REUSE=1 scripts/eval-run-seeds.sh /tmp/seeds   # evaluate the flights and results already there
+#   OFFSETS="-5 -1.3 0 2.7 5" scripts/eval-run-seeds.sh /tmp/o 1 2 3 4 5 6 7 8 9 10
+#     # the k-th seed's GPS clock offset (gps.t_vg_s) is the k-th of OFFSETS, cycled
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -19,14 +21,22 @@ OUT="${1:?usage: eval-run-seeds.sh OUT [SEEDS]}"
 SEEDS="${2:-1 2 3 4 5}"
 STRIDE="${STRIDE:-3}"
 SETS="${SETS:-}"
+read -r -a offsets <<< "${OFFSETS:-}"
 
 mkdir -p "$OUT"
 table="$OUT/seeds.md"
-echo "| seed | t_vg error | GPS mean error (east, north) | keyframes abs RMSE | mosaic abs shift (east, north) | mosaic local RMSE | mosaic abs RMSE | wall |" > "$table"
-echo "|---|---|---|---|---|---|---|---|" >> "$table"
+echo "| seed | t_vg | t_vg error | GPS mean error (east, north) | keyframes abs RMSE | mosaic abs shift (east, north) | mosaic local RMSE | mosaic abs RMSE | outside GPS outages: keyframes / mosaic abs RMSE | wall |" > "$table"
+echo "|---|---|---|---|---|---|---|---|---|---|" >> "$table"
 shifts=()
 abs_rmses=()
+outside_rmses=()
+index=0
 for seed in $SEEDS; do
+  offset_set=()
+  if (( ${#offsets[@]} > 0 )); then
+    offset_set=(--set "gps.t_vg_s=${offsets[index % ${#offsets[@]}]}")
+  fi
+  index=$((index + 1))
   dir="$OUT/seed$seed"
   echo "== seed $seed"
   wall="–"
@@ -36,6 +46,7 @@ for seed in $SEEDS; do
     rm -rf "$dir" && mkdir -p "$dir"
     set_args=(--set "seed=$seed")
     for s in $SETS; do set_args+=(--set "$s"); done
+    set_args+=("${offset_set[@]}")
     "$BIN" simulate --out "$dir/flight" "${set_args[@]}" > "$dir/simulate.log" 2>&1
     start=$(date +%s)
     "$BIN" run "$dir/flight" --out "$dir/result" --stride "$STRIDE" --force > "$dir/run.log" 2>&1 || true
@@ -75,9 +86,15 @@ EOF
   shift_en=$(awk '/abs shift/ {gsub(/[(;]/, ""); print $6 ", " $9}' "$dir/eval.log")
   local_m=$(awk '/^  local/ {print $3}' "$dir/eval.log")
   abs_m=$(awk '/^  abs rmse/ {print $3}' "$dir/eval.log")
+  out_kf=$(awk '/^  outside +keyframes/ {print $5}' "$dir/eval.log")
+  out_mosaic=$(awk '/^  outside +mosaic/ {print $5}' "$dir/eval.log")
+  outside="–"
+  [[ -n "$out_kf$out_mosaic" ]] && outside="${out_kf:-–} m / ${out_mosaic:-–} m"
+  [[ -n "$out_mosaic" ]] && outside_rmses+=("$out_mosaic")
   [[ -n "$shift_m" ]] && shifts+=("$shift_m")
   [[ -n "$abs_m" ]] && abs_rmses+=("$abs_m")
-  echo "| $seed | ${err:-–} s | $gps_err | ${kf:-–} m | ${shift_m:-–} m (${shift_en}) | ${local_m:-–} m | ${abs_m:-–} m | ${wall} s |" >> "$table"
+  t_vg=$(awk '/^  t_vg_s:/ {print $2; exit}' "$dir/flight/truth/scenario.yaml")
+  echo "| $seed | ${t_vg:-–} s | ${err:-–} s | $gps_err | ${kf:-–} m | ${shift_m:-–} m (${shift_en}) | ${local_m:-–} m | ${abs_m:-–} m | $outside | ${wall} s |" >> "$table"
 done
 if (( ${#shifts[@]} > 0 )); then
   rms=$(printf '%s\n' "${shifts[@]}" | awk '{s += $1 * $1; n++} END {printf "%.3f", sqrt(s / n)}')
@@ -87,6 +104,10 @@ fi
 if (( ${#abs_rmses[@]} > 0 )); then
   rms=$(printf '%s\n' "${abs_rmses[@]}" | awk '{s += $1 * $1; n++} END {printf "%.3f", sqrt(s / n)}')
   echo "Mosaic abs RMSE (every patch), RMS over the ${#abs_rmses[@]} seeds: $rms m." >> "$table"
+fi
+if (( ${#outside_rmses[@]} > 0 )); then
+  rms=$(printf '%s\n' "${outside_rmses[@]}" | awk '{s += $1 * $1; n++} END {printf "%.3f", sqrt(s / n)}')
+  echo "Mosaic abs RMSE outside the GPS outages, RMS over the ${#outside_rmses[@]} seeds: $rms m." >> "$table"
 fi
 echo
 cat "$table"
