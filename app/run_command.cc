@@ -145,10 +145,11 @@ class Backend {
     }
     if (m.kind == KeyframeMessage::Kind::kCulled) {
       // A culled keyframe keeps its image in the mosaic, at its last pose: it was a good view,
-      // only redundant for the SLAM. The sync forgets it.
+      // only redundant for the SLAM. The sync keeps it too, as a sample of the trajectory:
+      // culling leaves gaps of up to 5 s between the SLAM's keyframes, and the map's curve is
+      // cut at gaps over sync.max_keyframe_gap_s (3 s), which left up to a quarter of the
+      // fixes of a 150 s flight unpaired with the map.
       k.culled = true;
-      std::lock_guard<std::mutex> lock(sync_mutex_);
-      sync_->RemoveKeyframe(m.id);
       return;
     }
     k.local = m.world_from_cam;
