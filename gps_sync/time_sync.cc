@@ -186,10 +186,17 @@ Sim3d TimeSync::CurrentEnuFromLocal(int map_id) const {
 bool TimeSync::GpsAtVideoTime(TimestampNs t_v_ns, Eigen::Vector3d* p_in_enu,
                               Eigen::Matrix3d* covariance) const {
   if (!published_.valid) return false;
-  const TimestampNs t_g = t_v_ns + published_t_vg_ns_;
+  const TimestampNs t_g = t_v_ns + bundle_t_vg_ns_;
   Eigen::Vector3d p;
   Eigen::Matrix3d c;
   if (!track_.PositionAt(t_g, &p) || !track_.CovarianceAt(t_g, &c)) return false;
+  Eigen::Vector3d before, after;
+  const TimestampNs half_base = SecondsToNs(2.0);
+  if (std::isfinite(bundle_t_vg_sigma_s_) && bundle_t_vg_sigma_s_ > 0.0 &&
+      track_.PositionAt(t_g - half_base, &before) && track_.PositionAt(t_g + half_base, &after)) {
+    const Eigen::Vector3d v = 0.25 * (after - before);  // m/s
+    c += bundle_t_vg_sigma_s_ * bundle_t_vg_sigma_s_ * v * v.transpose();
+  }
   if (p_in_enu) *p_in_enu = p;
   if (covariance) *covariance = c;
   return true;
@@ -234,6 +241,10 @@ bool TimeSync::UpdateNow(bool force, bool final) {
     return false;
   }
   g.map_change_m = MapChange(g);
+  if (published_.valid && g.t_vg_observable && !g.t_vg_known) {  // gate 1 passed
+    bundle_t_vg_ns_ = last_t_vg_ns_;
+    bundle_t_vg_sigma_s_ = g.t_vg_sigma_s;
+  }
   if (!final && published_.valid && g.map_change_m <= options_.min_map_change_m) {
     std::snprintf(buf, sizeof(buf), "held: map change %.3f m <= %.3f m", g.map_change_m,
                   options_.min_map_change_m);
@@ -277,6 +288,8 @@ void TimeSync::Publish(Georeference g) {
   for (const auto& [map_id, sim] : published_.enu_from_local) g.enu_from_local.emplace(map_id, sim);
   published_ = g;
   published_t_vg_ns_ = last_t_vg_ns_;
+  bundle_t_vg_ns_ = published_t_vg_ns_;
+  bundle_t_vg_sigma_s_ = g.t_vg_sigma_s;
   history_.push_back(g);
 }
 

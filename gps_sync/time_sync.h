@@ -157,8 +157,14 @@ class TimeSync {
   // (with a warning) for a map that has none.
   Sim3d CurrentEnuFromLocal(int map_id) const;
   bool HasGeoreference(int map_id) const;
-  // GPS position (ENU) and 3x3 covariance (m^2) at video time t_v with the published t_vg;
-  // false before a publication, in an outage or outside the log.
+  // GPS position (ENU) and 3x3 covariance (m^2) at video time t_v + t_vg, for the BA term
+  // and the SLAM's position predictor; false before a publication, in an outage or outside
+  // the log. t_vg is the latest observable estimate that passed gate 1, even when gate 2
+  // held its Sim3: gate 2 keeps small Sim3 changes from churning the mosaic, but an offset
+  // that BA pulls the map toward also biases the next estimates toward itself (a 48 ms error
+  // published from the first turn was held for 100 keyframes and ended at 37 ms). The
+  // covariance adds the offset's own uncertainty along the track, sigma_t^2 v v^T (v: the
+  // GPS secant over +-2 s).
   bool GpsAtVideoTime(TimestampNs t_v_ns, Eigen::Vector3d* p_in_enu,
                       Eigen::Matrix3d* covariance) const;
   // Every estimate, published or not (Georeference::published, ::status say why).
@@ -187,6 +193,9 @@ class TimeSync {
   bool ran_ = false;
   Georeference published_;
   TimestampNs published_t_vg_ns_ = 0;
+  // The t_vg GpsAtVideoTime uses (see there) and its 1-sigma (NaN: unknown; 0: known).
+  TimestampNs bundle_t_vg_ns_ = 0;
+  double bundle_t_vg_sigma_s_ = 0.0;
   TimestampNs last_t_vg_ns_ = 0;  // t_vg of the latest estimate
   bool have_observable_ = false;      // some estimate found t_vg observable ...
   TimestampNs observable_t_vg_ns_ = 0;  // ... the latest such t_vg

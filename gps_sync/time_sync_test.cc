@@ -270,6 +270,42 @@ TEST(TimeSync, ContinuousScheduleAndHistory) {
               sync.history().size(), published, (last.t_vg_s - 2.7) * 1e3);
 }
 
+// The GPS for the BA term follows the latest good estimate of t_vg even while gate 2 holds
+// its Sim3 back, and its covariance carries that estimate's sigma along the track.
+TEST(TimeSync, GpsForBundleAdjustmentUsesTheLatestOffset) {
+  const Scenario sc = LawnmowerScenario(2.7, 3);
+  const SimData d = Simulate(sc);
+  TimeSync sync(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  for (const SyncKeyframe& kf : d.keyframes) {
+    sync.AddKeyframe(kf);
+    sync.Update();
+  }
+  const Georeference& last = sync.history().back();
+  ASSERT_TRUE(last.valid && last.t_vg_observable);
+  ASSERT_FALSE(last.published) << "the latest estimate should have been held by gate 2";
+  ASSERT_GT(std::abs(last.t_vg_s - sync.published().t_vg_s), 1e-4) << "no difference to test";
+  int checked = 0;
+  for (double t_v = 20.0; t_v < sc.duration_s - 20.0; t_v += 10.0) {
+    const TimestampNs t_g = SecondsToNs(t_v + last.t_vg_s);
+    Eigen::Vector3d p, expected, before, after;
+    Eigen::Matrix3d cov, base;
+    ASSERT_TRUE(sync.GpsAtVideoTime(SecondsToNs(t_v), &p, &cov));
+    ASSERT_TRUE(sync.track().PositionAt(t_g, &expected) && sync.track().CovarianceAt(t_g, &base));
+    EXPECT_LT((p - expected).norm(), 1e-3) << "t_v " << t_v;
+    // The added part is sigma^2 v v^T with v the GPS secant over +-2 s: rank one, along the
+    // track, |v| about the flight's 10 m/s.
+    const Eigen::Matrix3d added = cov - base;
+    ASSERT_TRUE(sync.track().PositionAt(t_g - SecondsToNs(2.0), &before) &&
+                sync.track().PositionAt(t_g + SecondsToNs(2.0), &after));
+    const Eigen::Vector3d v = 0.25 * (after - before);
+    const double sigma2 = last.t_vg_sigma_s * last.t_vg_sigma_s;
+    EXPECT_LT((added - sigma2 * v * v.transpose()).norm(), 1e-9);
+    EXPECT_NEAR(std::sqrt(added.trace() / sigma2), 10.0, 3.0) << "t_v " << t_v;
+    ++checked;
+  }
+  EXPECT_GT(checked, 15);
+}
+
 // Once t_vg is observable the coarse search looks 1 s around it (the whole window every 10th
 // estimate): every estimate of a continuous run is the one the whole window gives (the fine
 // fit starts from another grid point, and converges to within a fraction of a millisecond;
@@ -457,10 +493,12 @@ TEST(TimeSync, SurvivesAMinuteOutage) {
     const double t = NsToSeconds(kf.t_v_ns);
     const bool has = sync.GpsAtVideoTime(kf.t_v_ns, nullptr, nullptr);
     with_gps += has ? 1 : 0;
+    // Within one fix period (0.2 s) of the outage's ends, whether a keyframe has GPS depends
+    // on the estimated t_vg by a few ms: not counted either way.
     if (t > 60.0 && t < 120.0 - 0.2) {
       ++in_outage;
       with_gps_in_outage += has ? 1 : 0;
-    } else if (!has) {
+    } else if ((t < 60.0 - 0.2 || t > 120.0 + 0.2) && !has) {
       ++outside_without;
     }
   }
@@ -470,8 +508,7 @@ TEST(TimeSync, SurvivesAMinuteOutage) {
   ASSERT_EQ(sync.track().Outages().size(), 1u);
   EXPECT_NEAR(NsToSeconds(sync.track().Outages()[0].second - sync.track().Outages()[0].first),
               60.0, 0.25);
-  // keyframes_used is counted at the latest estimate's t_vg, GpsAtVideoTime uses the published
-  // one: a few ms apart, which can move a keyframe at the outage's edge.
+  // keyframes_used is counted at the latest estimate's t_vg, as GpsAtVideoTime uses it.
   EXPECT_NEAR(sync.history().back().keyframes_used, with_gps, 2);
 }
 
