@@ -11,6 +11,7 @@
 #   scripts/eval-run-seeds.sh OUT [SEEDS]          (SEEDS default "1 2 3 4 5")
 #   STRIDE=3 SETS="gps.bias_walk_m=0" ORTHOFUSE_BIN=path/to/orthofuse scripts/eval-run-seeds.sh /tmp/seeds
 #   REUSE=1 scripts/eval-run-seeds.sh /tmp/seeds   # evaluate the flights and results already there
+#   RERUN=1 ORTHOFUSE_BIN=other/orthofuse scripts/eval-run-seeds.sh /tmp/seeds   # run again on them
 #   OFFSETS="-5 -1.3 0 2.7 5" scripts/eval-run-seeds.sh /tmp/o 1 2 3 4 5 6 7 8 9 10
 #     # the k-th seed's GPS clock offset (gps.t_vg_s) is the k-th of OFFSETS, cycled
 set -euo pipefail
@@ -43,11 +44,16 @@ for seed in $SEEDS; do
   if [[ "${REUSE:-0}" == 1 && -d "$dir/result" ]]; then
     echo "(reusing $dir)"
   else
-    rm -rf "$dir" && mkdir -p "$dir"
-    set_args=(--set "seed=$seed")
-    for s in $SETS; do set_args+=(--set "$s"); done
-    set_args+=("${offset_set[@]}")
-    "$BIN" simulate --out "$dir/flight" "${set_args[@]}" > "$dir/simulate.log" 2>&1
+    if [[ "${RERUN:-0}" == 1 && -d "$dir/flight/truth" ]]; then
+      echo "(running again on the flight in $dir)"
+      rm -rf "$dir/result"
+    else
+      rm -rf "$dir" && mkdir -p "$dir"
+      set_args=(--set "seed=$seed")
+      for s in $SETS; do set_args+=(--set "$s"); done
+      set_args+=("${offset_set[@]}")
+      "$BIN" simulate --out "$dir/flight" "${set_args[@]}" > "$dir/simulate.log" 2>&1
+    fi
     start=$(date +%s)
     "$BIN" run "$dir/flight" --out "$dir/result" --stride "$STRIDE" --force > "$dir/run.log" 2>&1 || true
     wall=$(( $(date +%s) - start ))
