@@ -32,8 +32,12 @@ int RunGpsSynth(const GpsSynthArgs& args) {
   for (TimestampNs t = poses.front().t_ns; t <= poses.back().t_ns; t += step) {
     Rigid3d pose;
     if (!InterpolateTruth(poses, t, /*max_gap_s=*/10.0, &pose)) continue;
-    const Eigen::Vector3d p = pose.translation + Eigen::Vector3d(rng.Gaussian(args.hacc_m), rng.Gaussian(args.hacc_m),
-                                                                 rng.Gaussian(args.vacc_m));
+    // One draw at a time (a constructor's argument order is unspecified): up, north, east,
+    // the order GCC used before, so logs synthesised so far stay the same.
+    const double up = rng.Gaussian(args.vacc_m);
+    const double north = rng.Gaussian(args.hacc_m);
+    const double east = rng.Gaussian(args.hacc_m);
+    const Eigen::Vector3d p = pose.translation + Eigen::Vector3d(east, north, up);
     const Geodetic g = enu.Reverse(p);
     GpsFix fix;
     fix.t_g_ns = t + SecondsToNs(args.t_vg_s);

@@ -21,7 +21,13 @@ SimulatedGps SimulateGps(const SimulatedFlight& flight, const SimScenario& scena
     if (t_g > last) break;
     // The bias walks whether or not a fix is logged.
     for (int a = 0; a < 3; ++a) bias[a] += rng.Gaussian(o.bias_walk_m * std::sqrt(dt));
-    const Eigen::Vector3d noise(rng.Gaussian(o.hacc_m), rng.Gaussian(o.hacc_m), rng.Gaussian(o.vacc_m));
+    // Drawn one by one: the order of a constructor's arguments is unspecified in C++, so
+    // Vector3d(rng.Gaussian(), ...) gave other flights from other compilers. Up, north, east
+    // is the order GCC used, so the flights simulated so far stay the same.
+    const double up = rng.Gaussian(o.vacc_m);
+    const double north = rng.Gaussian(o.hacc_m);
+    const double east = rng.Gaussian(o.hacc_m);
+    const Eigen::Vector3d noise(east, north, up);
     const double since_start = NsToSeconds(t_g - first);
     bool dropped = false;
     for (size_t i = 0; i + 1 < o.dropouts.size(); i += 2)
