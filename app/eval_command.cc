@@ -22,6 +22,7 @@
 #include "core/input_error.h"
 #include "core/trajectory_eval.h"
 #include "gps_sync/geodesy.h"
+#include "gps_sync/gps_log.h"
 
 namespace orthofuse {
 namespace {
@@ -117,6 +118,9 @@ class JsonWriter {
 
 struct SyncEval {
   double estimate_s = NAN, truth_s = NAN, sigma_s = NAN;
+  // The offset error a perfect map would give with this GPS log (see OffsetFloor).
+  double floor_error_s = NAN, floor_sigma_s = NAN;
+  int floor_fixes = 0;
 };
 
 // The world origin of scenario.yaml, for converting keyframes to the truth ENU.
@@ -136,6 +140,17 @@ Geodetic ReadWorldOrigin(const fs::path& scenario) {
   return g;
 }
 
+// The true offset on the flight folder's own video clock (differs from gps.t_vg_s for MP4
+// flights, whose clock is the PTS from 0), else the configured one; NaN without a scenario.
+double ReadTruthOffset(const EvalInputs& in) {
+  double t_vg = NAN;
+  if (!IsFile(in.scenario)) return t_vg;
+  const ConfigNode root = ConfigNode::LoadFile(in.scenario.string());
+  root.Section("gps").Get("t_vg_s", &t_vg);
+  root.Section("truth").Get("t_vg_flight_clock_s", &t_vg);
+  return t_vg;
+}
+
 SyncEval ReadSync(const EvalInputs& in) {
   SyncEval s;
   if (in.sync.empty()) return s;
@@ -143,14 +158,53 @@ SyncEval ReadSync(const EvalInputs& in) {
   if (!sync.Has("t_vg_s")) sync.Fail("t_vg_s", "missing (the estimated time offset)");
   sync.Get("t_vg_s", &s.estimate_s);
   sync.Get("t_vg_sigma_s", &s.sigma_s);
-  if (IsFile(in.scenario)) {
-    // The offset on the flight folder's own video clock (differs from gps.t_vg_s for MP4
-    // flights, whose clock is the PTS from 0), else the configured one.
-    const ConfigNode root = ConfigNode::LoadFile(in.scenario.string());
-    root.Section("gps").Get("t_vg_s", &s.truth_s);
-    root.Section("truth").Get("t_vg_flight_clock_s", &s.truth_s);
-  }
+  s.truth_s = ReadTruthOffset(in);
   return s;
+}
+
+// The floor of the offset error: the least-squares offset from the flight's gps.csv against
+// the *true* trajectory, as if the map were perfect. Each fix i gives
+//   p_gps,i - p_true(t_g,i - t_vg) = -v_true,i * e + t + noise   (horizontal),
+// solved for the error e and a translation t, weighted by 1 / hacc^2 (2 m when the log has
+// none); fixes more than 10 m off (outliers) and within 0.5 s of the truth's ends are left
+// out. Whatever estimator pairs this log with a map cannot, on average, do better: the
+// noise of this very log moves it by e. Leaves `s` as it is without gps.csv or truth offset.
+void OffsetFloor(const EvalInputs& in, const std::vector<TruthPoseRow>& truth_rows, SyncEval* s) {
+  const fs::path gps = in.truth_dir.parent_path() / "gps.csv";
+  const double t_vg = ReadTruthOffset(in);
+  if (!IsFile(gps) || !std::isfinite(t_vg) || truth_rows.size() < 2) return;
+  const LocalEnu enu(ReadWorldOrigin(in.scenario));
+  std::vector<TimedPose> truth;
+  for (const TruthPoseRow& r : truth_rows) truth.push_back(r.pose);
+  const TimestampNs margin = SecondsToNs(0.5), half_step = SecondsToNs(0.05);
+  Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (const GpsFix& f : ReadGpsLog(gps.string(), GpsReaderOptions()).fixes) {
+    const TimestampNs t = f.t_g_ns - SecondsToNs(t_vg);
+    if (t < truth.front().t_ns + margin || t > truth.back().t_ns - margin) continue;
+    Rigid3d at, before, after;
+    if (!InterpolateTruth(truth, t, 1.0, &at) || !InterpolateTruth(truth, t - half_step, 1.0, &before) ||
+        !InterpolateTruth(truth, t + half_step, 1.0, &after)) {
+      continue;
+    }
+    const Eigen::Vector2d z = (enu.Forward(Geodetic{f.lat_deg, f.lon_deg, std::isfinite(f.alt_m) ? f.alt_m : 0.0}) -
+                               at.translation).head<2>();
+    if (z.norm() > 10.0) continue;
+    const Eigen::Vector2d v = (after.translation - before.translation).head<2>() / NsToSeconds(2 * half_step);
+    const double w = 1.0 / std::pow(f.hacc_m.value_or(2.0), 2);
+    for (int axis = 0; axis < 2; ++axis) {
+      const Eigen::Vector3d row(-v[axis], axis == 0 ? 1.0 : 0.0, axis == 1 ? 1.0 : 0.0);
+      normal += w * row * row.transpose();
+      rhs += w * row * z[axis];
+    }
+    ++n;
+  }
+  if (n < 10 || std::abs(normal.determinant()) < 1e-12) return;
+  const Eigen::Matrix3d cov = normal.inverse();
+  s->floor_error_s = (cov * rhs)[0];
+  s->floor_sigma_s = std::sqrt(cov(0, 0));
+  s->floor_fixes = n;
 }
 
 TrajectoryEval EvaluateKeyframes(const EvalInputs& in, const std::vector<TruthPoseRow>& truth_rows) {
@@ -361,6 +415,9 @@ void WriteSyncJson(const SyncEval& s, JsonWriter* j) {
   j->Num("t_vg_truth_s", s.truth_s);
   j->Num("t_vg_error_s", s.estimate_s - s.truth_s);
   j->Num("t_vg_sigma_s", s.sigma_s);
+  j->Num("t_vg_floor_error_s", s.floor_error_s);
+  j->Num("t_vg_floor_sigma_s", s.floor_sigma_s);
+  j->Int("t_vg_floor_fixes_count", s.floor_fixes);
   j->Close();
 }
 
@@ -474,6 +531,10 @@ void PrintSummary(const EvalInputs& in, const std::optional<MosaicEval>& m,
     std::printf("  time offset t_vg %.4f s, truth %.4f s, error %+.4f s\n", s.estimate_s, s.truth_s,
                 s.estimate_s - s.truth_s);
   }
+  if (std::isfinite(s.floor_error_s)) {
+    std::printf("  floor       a perfect map with this GPS log: t_vg error %+.4f s (1-sigma %.4f s, %d fixes)\n",
+                s.floor_error_s, s.floor_sigma_s, s.floor_fixes);
+  }
   std::printf("  wrote       eval.json and eval_*.png\n");
 }
 
@@ -488,7 +549,8 @@ int RunEval(const EvalArgs& args) {
   if (IsFile(in.poses)) truth_poses = ReadTruthPosesCsv(in.poses.string());
   std::optional<TrajectoryEval> trajectory;
   if (!in.keyframes.empty()) trajectory = EvaluateKeyframes(in, truth_poses);
-  const SyncEval sync = ReadSync(in);
+  SyncEval sync = ReadSync(in);
+  if (!in.sync.empty()) OffsetFloor(in, truth_poses, &sync);
   const OutageEval outages = EvaluateOutages(in, truth_poses, mosaic, trajectory);
 
   JsonWriter j;

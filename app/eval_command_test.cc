@@ -181,6 +181,28 @@ TEST_F(EvalCommandTest, GpsOutageSplitsKeyframesAndMosaic) {
   EXPECT_NEAR(JsonNumber(json, "mosaic_abs_inside_rmse_m"), 0.3, 0.03);
 }
 
+// The offset floor: a noise-free gps.csv written 50 ms late against the truth (a fix at
+// t_g shows the truth at t_g - t_vg - 0.05 s) is what an offset 50 ms too large pairs up.
+TEST_F(EvalCommandTest, OffsetFloorFromTheGpsLogAgainstTheTruth) {
+  const LocalEnu enu(kOrigin);
+  std::ostringstream gps;
+  gps << "time,lat,lon,alt,hacc,vacc\n";
+  gps.precision(12);
+  for (int i = 0; i <= 100; ++i) {
+    const double t = 0.2 * i;
+    const Geodetic g = enu.Reverse(Eigen::Vector3d(6.0 * t, 20.0 * std::sin(0.2 * t), 80.0 + t));
+    gps << t + 0.25 + 0.05 << "," << g.lat_deg << "," << g.lon_deg << "," << g.alt_m << ",2,4\n";
+  }
+  testing::WriteFile(flight_ + "/gps.csv", gps.str());
+  ASSERT_EQ(RunEval(Args()), 0);
+  const std::string json = ReadText(dir_ + "/out/eval.json");
+  EXPECT_NEAR(JsonNumber(json, "t_vg_floor_error_s"), 0.05, 0.002) << json;
+  // 2 m per axis over ~90 fixes at 6-7 m/s: tens of ms.
+  EXPECT_GT(JsonNumber(json, "t_vg_floor_sigma_s"), 0.01);
+  EXPECT_LT(JsonNumber(json, "t_vg_floor_sigma_s"), 0.1);
+  EXPECT_GT(JsonNumber(json, "t_vg_floor_fixes_count"), 85);
+}
+
 TEST_F(EvalCommandTest, NoDropoutsNoOutageSection) {
   ASSERT_EQ(RunEval(Args()), 0);
   EXPECT_EQ(ReadText(dir_ + "/out/eval.json").find("gps_outages"), std::string::npos);

@@ -26,7 +26,7 @@ read -r -a offsets <<< "${OFFSETS:-}"
 
 mkdir -p "$OUT"
 table="$OUT/seeds.md"
-echo "| seed | t_vg | t_vg error | GPS mean error (east, north) | keyframes abs RMSE | mosaic abs shift (east, north) | mosaic local RMSE | mosaic abs RMSE | outside GPS outages: keyframes / mosaic abs RMSE | wall |" > "$table"
+echo "| seed | t_vg | t_vg error (a perfect map: floor) | GPS mean error (east, north) | keyframes abs RMSE | mosaic abs shift (east, north) | mosaic local RMSE | mosaic abs RMSE | outside GPS outages: keyframes / mosaic abs RMSE | wall |" > "$table"
 echo "|---|---|---|---|---|---|---|---|---|---|" >> "$table"
 shifts=()
 abs_rmses=()
@@ -87,6 +87,7 @@ else:
 EOF
 )
   err=$(awk '/time offset/ {print $(NF - 1)}' "$dir/eval.log")
+  floor=$(awk '/^  floor/ {print $11}' "$dir/eval.log")
   kf=$(awk '/abs error/ {print $4}' "$dir/eval.log")
   shift_m=$(awk '/abs shift/ {print $3}' "$dir/eval.log")
   shift_en=$(awk '/abs shift/ {gsub(/[(;]/, ""); print $6 ", " $9}' "$dir/eval.log")
@@ -100,7 +101,7 @@ EOF
   [[ -n "$shift_m" ]] && shifts+=("$shift_m")
   [[ -n "$abs_m" ]] && abs_rmses+=("$abs_m")
   t_vg=$(awk '/^  t_vg_s:/ {print $2; exit}' "$dir/flight/truth/scenario.yaml")
-  echo "| $seed | ${t_vg:-–} s | ${err:-–} s | $gps_err | ${kf:-–} m | ${shift_m:-–} m (${shift_en}) | ${local_m:-–} m | ${abs_m:-–} m | $outside | ${wall} s |" >> "$table"
+  echo "| $seed | ${t_vg:-–} s | ${err:-–} s (${floor:-–} s) | $gps_err | ${kf:-–} m | ${shift_m:-–} m (${shift_en}) | ${local_m:-–} m | ${abs_m:-–} m | $outside | ${wall} s |" >> "$table"
 done
 if (( ${#shifts[@]} > 0 )); then
   rms=$(printf '%s\n' "${shifts[@]}" | awk '{s += $1 * $1; n++} END {printf "%.3f", sqrt(s / n)}')
