@@ -75,6 +75,8 @@ TEST(Run, RecoversTheClockOffsetAndGeoreferencesTheMosaic) {
     estimate.push_back(p);
   }
   ASSERT_GE(estimate.size(), 20u);
+  // Every keyframe, culled by the SLAM or not, stays a sample of the sync's trajectory.
+  EXPECT_EQ(JsonNumber(sync, "keyframes_total"), static_cast<double>(estimate.size()));
   const TrajectoryEval e = EvaluateTrajectory(truth, estimate, TrajectoryEvalOptions());
   SCOPED_TRACE(e.BriefReport());
   EXPECT_GE(e.keyframes_matched, static_cast<int>(estimate.size()) - 1);
