@@ -5,8 +5,9 @@
 # with other GPS errors. One flight says little about an RMS target: this gives the spread.
 # For each seed: OUT/seed<S>/flight (`orthofuse simulate --set seed=S` plus SETS), `orthofuse
 # run` (--stride STRIDE) and `orthofuse eval`; the GPS log's own error averaged over the
-# flight (what no averaging of GPS fixes can remove); one table and the RMS over the seeds
-# of the mosaic's central-crop shift and of its absolute RMSE over every patch.
+# flight (what no averaging of GPS fixes can remove; fixes over 10 m off, the outliers, are
+# left out); one table and the RMS over the seeds of the mosaic's central-crop shift and of
+# its absolute RMSE over every patch (and outside the GPS outages, when the flight has them).
 #
 #   scripts/eval-run-seeds.sh OUT [SEEDS]          (SEEDS default "1 2 3 4 5")
 #   STRIDE=3 SETS="gps.bias_walk_m=0" ORTHOFUSE_BIN=path/to/orthofuse scripts/eval-run-seeds.sh /tmp/seeds
@@ -77,8 +78,12 @@ for r in csv.DictReader(open(d + "/gps.csv")):
     if i > 0 and abs(tt[i - 1] - t) < abs(tt[i] - t):
         i -= 1
     T = truth[i]
-    dn.append(math.radians(float(r["lat"]) - float(T["lat"])) * 6378137.0)
-    de.append(math.radians(float(r["lon"]) - float(T["lon"])) * 6378137.0 * math.cos(lat0))
+    n = math.radians(float(r["lat"]) - float(T["lat"])) * 6378137.0
+    e = math.radians(float(r["lon"]) - float(T["lon"])) * 6378137.0 * math.cos(lat0)
+    if math.hypot(e, n) > 10.0:  # an outlier (gps.outlier_m jumps): not the log's bias
+        continue
+    dn.append(n)
+    de.append(e)
 if de:
     e, n = sum(de) / len(de), sum(dn) / len(dn)
     print("%.3f m (%+.3f, %+.3f)" % (math.hypot(e, n), e, n))
