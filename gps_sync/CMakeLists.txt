@@ -36,7 +36,9 @@ orthofuse_add_test(NAME gps_sync/exif_gps_reader SRCS exif_gps_reader_test.cc
                    LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_log SRCS gps_log_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/geodesy SRCS geodesy_test.cc LINK orthofuse_gps_sync)
-orthofuse_add_test(NAME gps_sync/time_sync SRCS time_sync_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/time_sync SRCS time_sync_test.cc time_sync_testing.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/time_sync_publish SRCS time_sync_publish_test.cc time_sync_testing.cc
+                   LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_track SRCS gps_track_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_extension_test.cc
                    LINK orthofuse_gps_sync)
