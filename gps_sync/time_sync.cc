@@ -163,8 +163,6 @@ void TimeSync::UpdateKeyframe(const SyncKeyframe& kf) {
   it->second = kf;
 }
 
-bool TimeSync::RemoveKeyframe(int64_t id) { return keyframes_.erase(id) > 0; }
-
 bool TimeSync::HasGeoreference(int map_id) const {
   return published_.valid && published_.enu_from_local.count(map_id) > 0;
 }

@@ -138,9 +138,10 @@ class TimeSync {
   // std::invalid_argument when the options fail Check.
   TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyncOptions& options);
 
+  // Keyframes are never removed: one the SLAM culls as redundant stays a sample of the
+  // trajectory at its last pose (the map's curve is cut at gaps over max_keyframe_gap_s).
   void AddKeyframe(const SyncKeyframe& kf);     // a new keyframe (an existing id: updated)
   void UpdateKeyframe(const SyncKeyframe& kf);  // BA moved it (an unknown id: ignored)
-  bool RemoveKeyframe(int64_t id);              // culled
 
   // Re-estimates when due (min_keyframes reached and every_n_keyframes added since the last
   // run) or when force; returns true when a new Georeference was published (both gates
