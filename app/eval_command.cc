@@ -140,17 +140,6 @@ Geodetic ReadWorldOrigin(const fs::path& scenario) {
   return g;
 }
 
-// The true offset on the flight folder's own video clock (differs from gps.t_vg_s for MP4
-// flights, whose clock is the PTS from 0), else the configured one; NaN without a scenario.
-double ReadTruthOffset(const EvalInputs& in) {
-  double t_vg = NAN;
-  if (!IsFile(in.scenario)) return t_vg;
-  const ConfigNode root = ConfigNode::LoadFile(in.scenario.string());
-  root.Section("gps").Get("t_vg_s", &t_vg);
-  root.Section("truth").Get("t_vg_flight_clock_s", &t_vg);
-  return t_vg;
-}
-
 SyncEval ReadSync(const EvalInputs& in) {
   SyncEval s;
   if (in.sync.empty()) return s;
@@ -158,7 +147,13 @@ SyncEval ReadSync(const EvalInputs& in) {
   if (!sync.Has("t_vg_s")) sync.Fail("t_vg_s", "missing (the estimated time offset)");
   sync.Get("t_vg_s", &s.estimate_s);
   sync.Get("t_vg_sigma_s", &s.sigma_s);
-  s.truth_s = ReadTruthOffset(in);
+  if (IsFile(in.scenario)) {
+    // The offset on the flight folder's own video clock (differs from gps.t_vg_s for MP4
+    // flights, whose clock is the PTS from 0), else the configured one.
+    const ConfigNode root = ConfigNode::LoadFile(in.scenario.string());
+    root.Section("gps").Get("t_vg_s", &s.truth_s);
+    root.Section("truth").Get("t_vg_flight_clock_s", &s.truth_s);
+  }
   return s;
 }
 
@@ -168,14 +163,13 @@ SyncEval ReadSync(const EvalInputs& in) {
 // solved for the error e and a translation t, weighted by 1 / hacc^2 (2 m when the log has
 // none); fixes more than 10 m off (outliers) and within 0.5 s of the truth's ends are left
 // out. Whatever estimator pairs this log with a map cannot, on average, do better: the
-// noise of this very log moves it by e. Leaves `s` as it is without gps.csv or truth offset.
-void OffsetFloor(const EvalInputs& in, const std::vector<TruthPoseRow>& truth_rows, SyncEval* s) {
+// noise of this very log moves it by e. Leaves `s` as it is without gps.csv or a truth offset
+// (s->truth_s, from ReadSync).
+void OffsetFloor(const EvalInputs& in, const std::vector<TimedPose>& truth, SyncEval* s) {
   const fs::path gps = in.truth_dir.parent_path() / "gps.csv";
-  const double t_vg = ReadTruthOffset(in);
-  if (!IsFile(gps) || !std::isfinite(t_vg) || truth_rows.size() < 2) return;
+  const double t_vg = s->truth_s;
+  if (!IsFile(gps) || !std::isfinite(t_vg) || truth.size() < 2) return;
   const LocalEnu enu(ReadWorldOrigin(in.scenario));
-  std::vector<TimedPose> truth;
-  for (const TruthPoseRow& r : truth_rows) truth.push_back(r.pose);
   const TimestampNs margin = SecondsToNs(0.5), half_step = SecondsToNs(0.05);
   Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
   Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
@@ -207,10 +201,8 @@ void OffsetFloor(const EvalInputs& in, const std::vector<TruthPoseRow>& truth_ro
   s->floor_fixes = n;
 }
 
-TrajectoryEval EvaluateKeyframes(const EvalInputs& in, const std::vector<TruthPoseRow>& truth_rows) {
+TrajectoryEval EvaluateKeyframes(const EvalInputs& in, const std::vector<TimedPose>& truth) {
   const LocalEnu enu(ReadWorldOrigin(in.scenario));
-  std::vector<TimedPose> truth;
-  for (const TruthPoseRow& r : truth_rows) truth.push_back(r.pose);
   std::vector<TimedPose> estimate;
   for (const KeyframeRow& k : ReadKeyframesCsv(in.keyframes.string())) {
     const Eigen::Vector3d p = enu.Forward(Geodetic{k.lat_deg, k.lon_deg, k.alt_m});
@@ -245,11 +237,9 @@ struct OutageEval {
 
 // gps.dropouts of the scenario (seconds since the log start, which is gps.lead_s before the
 // first frame: docs/simulator.md) as spans of the truth clock; empty without dropouts.
-std::vector<std::pair<TimestampNs, TimestampNs>> ReadGpsDropouts(const fs::path& scenario,
+std::vector<std::pair<TimestampNs, TimestampNs>> ReadGpsDropouts(const ConfigNode& gps,
                                                                  TimestampNs first_frame_ns) {
   std::vector<std::pair<TimestampNs, TimestampNs>> spans;
-  if (!IsFile(scenario)) return spans;
-  const ConfigNode gps = ConfigNode::LoadFile(scenario.string()).Section("gps");
   std::vector<double> dropouts;
   double lead_s = 0.0;
   if (gps.Has("dropouts")) gps.Get("dropouts", &dropouts);
@@ -268,9 +258,10 @@ OutageEval EvaluateOutages(const EvalInputs& in, const std::vector<TruthPoseRow>
                            const std::optional<MosaicEval>& mosaic,
                            const std::optional<TrajectoryEval>& trajectory) {
   OutageEval o;
-  if (truth.empty()) return o;
+  if (truth.empty() || !IsFile(in.scenario)) return o;
+  const ConfigNode root = ConfigNode::LoadFile(in.scenario.string());
   o.first_frame_ns = truth.front().pose.t_ns;
-  o.spans_ns = ReadGpsDropouts(in.scenario, o.first_frame_ns);
+  o.spans_ns = ReadGpsDropouts(root.Section("gps"), o.first_frame_ns);
   if (o.spans_ns.empty()) return o;
   if (trajectory) {
     std::vector<double> out3, in3, out_h, in_h;
@@ -287,7 +278,6 @@ OutageEval EvaluateOutages(const EvalInputs& in, const std::vector<TruthPoseRow>
   }
   if (!mosaic) return o;
   // The truth cameras on the ortho's grid (the simulator writes it in truth.map_epsg).
-  const ConfigNode root = ConfigNode::LoadFile(in.scenario.string());
   int epsg = 0;
   if (root.Has("truth")) root.Section("truth").Get("map_epsg", &epsg);
   if (epsg == 0) {
@@ -547,10 +537,12 @@ int RunEval(const EvalArgs& args) {
   if (!in.mosaic.empty()) mosaic = EvaluateMosaic(in.mosaic.string(), in.ortho.string(), mosaic_options);
   std::vector<TruthPoseRow> truth_poses;
   if (IsFile(in.poses)) truth_poses = ReadTruthPosesCsv(in.poses.string());
+  std::vector<TimedPose> truth;
+  for (const TruthPoseRow& r : truth_poses) truth.push_back(r.pose);
   std::optional<TrajectoryEval> trajectory;
-  if (!in.keyframes.empty()) trajectory = EvaluateKeyframes(in, truth_poses);
+  if (!in.keyframes.empty()) trajectory = EvaluateKeyframes(in, truth);
   SyncEval sync = ReadSync(in);
-  if (!in.sync.empty()) OffsetFloor(in, truth_poses, &sync);
+  if (!in.sync.empty()) OffsetFloor(in, truth, &sync);
   const OutageEval outages = EvaluateOutages(in, truth_poses, mosaic, trajectory);
 
   JsonWriter j;
