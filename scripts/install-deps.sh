@@ -21,6 +21,15 @@ PACKAGES=(
   libgtest-dev libgmock-dev  # GoogleTest
   libbenchmark-dev         # Google Benchmark
   ffmpeg                   # ffprobe/ffmpeg: video checks and MP4 output in tools
+  libavformat-dev libavcodec-dev libavutil-dev  # libav*: telemetry tracks inside MP4/MOV, live streams
+  nlohmann-json3-dev       # JSON: every JSON file orthofuse writes or reads
+  libsqlite3-dev           # SQLite (WAL): the session journal
+  libgps-dev               # libgps: gpsd as a live telemetry source
+  libcpp-httplib-dev       # cpp-httplib: `orthofuse serve` (loopback HTTP)
+  libjs-leaflet libjs-chart.js  # the map viewer and the report's charts (copied beside them, offline)
+  # Test-only tools: tests that need them skip with a message where they are absent.
+  xvfb xauth               # a display for the GLFW window test
+  chromium                 # headless screenshots of the report and the viewer
 )
 
 missing=()
