@@ -182,7 +182,10 @@ InputSummary SummariseInput(const std::string& path, const std::string& camera_p
   const std::optional<GpsLogFormat> gps_format =
       folder ? std::optional<GpsLogFormat>() : DetectGpsLogFormat(path);
   const bool one_photo = gps_format.value_or(GpsLogFormat::kCsv) == GpsLogFormat::kExif;
-  if (gps_format && !one_photo) {
+  // A video carrying its own GPS log (GoPro GPMF, DJI subtitle track) is a video first.
+  const bool embedded_gps = gps_format && (*gps_format == GpsLogFormat::kGpmf ||
+                                           *gps_format == GpsLogFormat::kSrtTrack);
+  if (gps_format && !one_photo && !embedded_gps) {
     s.kind = std::string("GPS log (") + ToString(*gps_format) + ")";
     s.gps.push_back(SummariseGps(path, config.gps));
   } else if (one_photo) {
@@ -200,6 +203,7 @@ InputSummary SummariseInput(const std::string& path, const std::string& camera_p
              : flight ? "flight folder (" + k + ")"
              : k == "video" ? "video file" : k;
     for (const std::string& log : logs) s.gps.push_back(SummariseGps(log, config.gps));
+    if (embedded_gps) s.gps.push_back(SummariseGps(path, config.gps));
     if (k == "photo-folder") s.gps.push_back(SummariseGps(path, config.gps));
     if (k == "npu-dataset") {
       InputReport traj_report;

@@ -24,3 +24,8 @@ if(NOT TARGET GeographicLib::GeographicLib)
     INTERFACE_INCLUDE_DIRECTORIES "${GeographicLib_INCLUDE_DIRS}"
     INTERFACE_LINK_LIBRARIES "${GeographicLib_LIBRARIES}")
 endif()
+
+# FFmpeg's libraries (Debian: libavformat-dev, libavcodec-dev, libavutil-dev), for the
+# telemetry tracks inside videos (gps_sync/video_telemetry) and the container metadata of
+# recorded videos (core/video_source: rotation, field order).
+pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil)

@@ -8,6 +8,7 @@ orthofuse_add_library(
     gps_fix.cc
     gps_log.cc
     gps_reader_options.cc
+    gpmf_reader.cc
     gps_reader_util.cc
     gps_track.cc
     gps_writers.cc
@@ -17,12 +18,14 @@ orthofuse_add_library(
     sync_json.cc
     time_sync.cc
     time_sync_estimate.cc
+    video_telemetry.cc
   PUBLIC_LINK
     orthofuse_core
     GeographicLib::GeographicLib
     Ceres::ceres
   PRIVATE_LINK
     PkgConfig::TINYXML2
+    PkgConfig::LIBAV
 )
 
 orthofuse_add_test(NAME gps_sync/gps_reader_options SRCS gps_reader_options_test.cc
@@ -42,3 +45,6 @@ orthofuse_add_test(NAME gps_sync/time_sync_publish SRCS time_sync_publish_test.c
 orthofuse_add_test(NAME gps_sync/gps_track SRCS gps_track_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_extension_test.cc
                    LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/gpmf_reader SRCS gpmf_reader_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/video_telemetry SRCS video_telemetry_test.cc
+                   LINK orthofuse_gps_sync PkgConfig::LIBAV)

@@ -11,6 +11,7 @@
 #include "gps_sync/gps_reader_util.h"
 #include "gps_sync/nmea_reader.h"
 #include "gps_sync/srt_reader.h"
+#include "gps_sync/video_telemetry.h"
 
 namespace orthofuse {
 namespace {
@@ -36,6 +37,23 @@ bool HasNmeaSentence(const std::string& head) {
   return false;
 }
 
+// An ISO BMFF (MP4/MOV) box type at offset 4, or Matroska's EBML magic.
+bool IsVideoContainer(const std::string& head) {
+  if (head.size() >= 4 && head.compare(0, 4, "\x1A\x45\xDF\xA3") == 0) return true;
+  if (head.size() < 8) return false;
+  const std::string box = head.substr(4, 4);
+  return box == "ftyp" || box == "moov" || box == "mdat" || box == "wide" || box == "free";
+}
+
+std::optional<GpsLogFormat> VideoTelemetryFormat(const std::string& path) {
+  switch (ProbeVideoTelemetry(path).kind) {
+    case VideoTelemetryKind::kGpmf: return GpsLogFormat::kGpmf;
+    case VideoTelemetryKind::kSubtitle: return GpsLogFormat::kSrtTrack;
+    case VideoTelemetryKind::kNone: break;
+  }
+  return std::nullopt;
+}
+
 std::optional<GpsLogFormat> SniffContent(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "cannot open file");
@@ -43,6 +61,7 @@ std::optional<GpsLogFormat> SniffContent(const std::string& path) {
   in.read(head.data(), static_cast<std::streamsize>(head.size()));
   head.resize(static_cast<size_t>(in.gcount()));
   if (head.size() >= 3 && head.compare(0, 3, "\xFF\xD8\xFF") == 0) return GpsLogFormat::kExif;
+  if (IsVideoContainer(head)) return VideoTelemetryFormat(path);
   if (HasNmeaSentence(head)) return GpsLogFormat::kNmea;
   if (head.find("<gpx") != std::string::npos) return GpsLogFormat::kGpx;
   if (head.find("-->") != std::string::npos) return GpsLogFormat::kSrt;
@@ -63,6 +82,8 @@ const char* ToString(GpsLogFormat format) {
     case GpsLogFormat::kSrt: return "srt";
     case GpsLogFormat::kGpx: return "gpx";
     case GpsLogFormat::kExif: return "exif";
+    case GpsLogFormat::kGpmf: return "gpmf";
+    case GpsLogFormat::kSrtTrack: return "srt-track";
   }
   return "unknown";
 }
@@ -85,7 +106,8 @@ GpsLog ReadGpsLog(const std::string& path, const GpsReaderOptions& options) {
   if (!format) {
     throw InputError(path, "unknown GPS log format; accepted: .csv (header time,lat,lon,alt"
                            "[,hacc,vacc]), NMEA 0183 (.nmea, .nmea0183, .txt of $ sentences), "
-                           "DJI .srt, .gpx, .jpg/.jpeg with EXIF GPS, or a folder of JPEGs");
+                           "DJI .srt, .gpx, .jpg/.jpeg with EXIF GPS, a folder of JPEGs, or a "
+                           "video with a GoPro gpmd track or a DJI telemetry subtitle track");
   }
   switch (*format) {
     case GpsLogFormat::kCsv: return ReadCsvGpsLog(path, options);
@@ -93,6 +115,8 @@ GpsLog ReadGpsLog(const std::string& path, const GpsReaderOptions& options) {
     case GpsLogFormat::kSrt: return ReadSrtLog(path, options);
     case GpsLogFormat::kGpx: return ReadGpxLog(path, options);
     case GpsLogFormat::kExif: return ReadExifGpsLog(path, options);
+    case GpsLogFormat::kGpmf:
+    case GpsLogFormat::kSrtTrack: return ReadVideoTelemetry(path, options).log;
   }
   throw InputError(path, "unknown GPS log format");
 }

@@ -324,19 +324,12 @@ bool BlockToFix(const SrtBlock& b, bool use_datetime, const GpsReaderOptions& op
   return true;
 }
 
-}  // namespace
-
-GpsLog ReadSrtLog(const std::string& path, const GpsReaderOptions& options) {
-  const std::string text = gps_internal::ReadWholeFile(path);
-  const std::vector<std::string> lines = gps_internal::SplitLines(text);
-  const std::vector<SrtBlock> blocks = ParseBlocks(lines);
+// Turns the blocks of one file or track into a log: the clock choice is made over all of
+// them, then each block gives a fix or a skipped record.
+GpsLog BlocksToLog(const std::vector<SrtBlock>& blocks, const std::string& name,
+                   const std::string& format, const GpsReaderOptions& options) {
   InputReport report;
-  report.file = path;
-  if (text.empty()) throw InputError(path, "empty file");
-  if (blocks.empty()) {
-    throw InputError(path, "no SRT telemetry blocks found (" + std::to_string(lines.size()) +
-                               " lines)");
-  }
+  report.file = name;
   bool any_datetime = false;
   for (const SrtBlock& b : blocks) any_datetime = any_datetime || b.local_ns.has_value();
   const bool use_datetime = options.srt_clock == SrtClock::kDateTime && any_datetime;
@@ -356,11 +349,46 @@ GpsLog ReadSrtLog(const std::string& path, const GpsReaderOptions& options) {
     report.Warn(0, "no date-time line in the file: t_g is the subtitle start time "
                    "(video clock)");
   }
-  VLOG(1) << path << ": " << blocks.size() << " SRT blocks, clock "
+  VLOG(1) << name << ": " << blocks.size() << " SRT blocks, clock "
           << (use_datetime ? "date-time" : "subtitle");
-  return gps_internal::FinishLog("srt", std::move(fixes), std::move(report),
+  return gps_internal::FinishLog(format, std::move(fixes), std::move(report),
                                  static_cast<int64_t>(blocks.size()), "SRT blocks",
                                  "no SRT telemetry blocks found");
+}
+
+}  // namespace
+
+GpsLog ReadSrtText(const std::string& text, const std::string& name,
+                   const GpsReaderOptions& options) {
+  const std::vector<std::string> lines = gps_internal::SplitLines(text);
+  const std::vector<SrtBlock> blocks = ParseBlocks(lines);
+  if (text.empty()) throw InputError(name, "empty file");
+  if (blocks.empty()) {
+    throw InputError(name, "no SRT telemetry blocks found (" + std::to_string(lines.size()) +
+                               " lines)");
+  }
+  return BlocksToLog(blocks, name, "srt", options);
+}
+
+GpsLog ReadSrtLog(const std::string& path, const GpsReaderOptions& options) {
+  return ReadSrtText(gps_internal::ReadWholeFile(path), path, options);
+}
+
+GpsLog ReadSrtCues(const std::vector<SrtCue>& cues, const std::string& name,
+                   const GpsReaderOptions& options) {
+  std::vector<SrtBlock> blocks;
+  for (const SrtCue& cue : cues) {
+    const std::vector<std::string> lines = gps_internal::SplitLines(cue.text);
+    SrtBlock b = lines.empty() ? SrtBlock() : ParseBlock(lines, 0, lines.size());
+    if (lines.empty()) b.error = "empty subtitle";
+    if (!cue.error.empty()) b.error = cue.error;
+    b.line = cue.record;
+    b.label = "subtitle " + std::to_string(cue.record) + " at " + FormatSeconds(cue.t_v_ns) + " s";
+    b.t_v_ns = cue.t_v_ns;
+    blocks.push_back(std::move(b));
+  }
+  if (blocks.empty()) throw InputError(name, "the subtitle track has no subtitle");
+  return BlocksToLog(blocks, name, "srt-track", options);
 }
 
 }  // namespace orthofuse

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/gps_reader_options.h"
@@ -38,5 +39,25 @@ namespace orthofuse {
 // for are skipped and reported with their first line. Throws InputError when the file
 // cannot be opened, is empty, has no subtitle block, or gives no fix. Thread-safe.
 GpsLog ReadSrtLog(const std::string& path, const GpsReaderOptions& options);
+
+// The same parser on SRT text in memory; `name` stands for the file in messages.
+GpsLog ReadSrtText(const std::string& text, const std::string& name,
+                   const GpsReaderOptions& options);
+
+// One subtitle of a subtitle track inside a video (DJI writes the same telemetry text as a
+// mov_text track): its text without timing lines, and its start on the video clock.
+struct SrtCue {
+  TimestampNs t_v_ns = 0;  // the subtitle packet's PTS, ns on the video clock
+  std::string text;        // the subtitle text, lines separated by "\n"
+  int64_t record = 0;      // 1-based number of the subtitle in the track, for messages
+  std::string error;       // non-empty: the packet could not be decoded, and why
+};
+
+// Each cue parsed as one SRT block whose subtitle start is the cue's t_v_ns (so the clock
+// choice and every layout work as for a .SRT file); GpsLog::format is "srt-track". Cues
+// that give no fix are skipped and reported as "name:<record>: subtitle <record> at <t> s:
+// <why>". Throws InputError when there is no cue or no fix.
+GpsLog ReadSrtCues(const std::vector<SrtCue>& cues, const std::string& name,
+                   const GpsReaderOptions& options);
 
 }  // namespace orthofuse
