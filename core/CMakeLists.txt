@@ -29,6 +29,7 @@ orthofuse_add_library(
     time.cc
     trajectory_eval.cc
     two_view_initializer.cc
+    video_container.cc
     video_source.cc
   PUBLIC_LINK
     Eigen3::Eigen
@@ -38,6 +39,7 @@ orthofuse_add_library(
     Ceres::ceres
   PRIVATE_LINK
     exiv2lib
+    PkgConfig::LIBAV
 )
 
 orthofuse_add_test(NAME core/time SRCS time_test.cc LINK orthofuse_core)
@@ -53,6 +55,7 @@ orthofuse_add_test(NAME core/camera_io SRCS camera_io_test.cc LINK orthofuse_cor
 orthofuse_add_test(NAME core/frame_source_options SRCS frame_source_options_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/frame_folder_source SRCS frame_folder_source_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/video_source SRCS video_source_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/video_container SRCS video_container_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/photo_folder_source SRCS photo_folder_source_test.cc LINK orthofuse_core exiv2lib)
 orthofuse_add_test(NAME core/npu_dataset SRCS npu_dataset_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/frame_source SRCS frame_source_test.cc LINK orthofuse_core)

@@ -1,17 +1,20 @@
 #include "core/video_source.h"
 
 #include <glog/logging.h>
+#include <opencv2/imgproc.hpp>
 
 #include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <system_error>
+#include <utility>
+
+#include "core/video_container.h"
 
 namespace orthofuse {
 namespace {
 
 constexpr double kMaxPlausibleFps = 1000.0;
-constexpr double kMaxPlausibleMs = 1e12;  // ~31 years: beyond is a bogus timestamp
 
 std::string FourccToString(double value) {
   const int fourcc = static_cast<int>(value);
@@ -24,6 +27,12 @@ std::string FourccToString(double value) {
 }
 
 std::string FrameName(int64_t index) { return "frame " + std::to_string(index); }
+
+std::string Number(const char* fmt, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), fmt, v);
+  return buf;
+}
 
 }  // namespace
 
@@ -46,7 +55,58 @@ VideoSource::VideoSource(const std::string& path, const FrameSourceOptions& opti
   if (!capture_.isOpened()) {
     throw InputError(path, "cannot open as a video (OpenCV FFmpeg backend)");
   }
+  // OpenCV 4.6 turns ±90-degree display matrices the opposite way to FFmpeg's players and
+  // `ffmpeg -i`: frames are turned here instead, by ProbeVideoContainer's rotation.
+  own_rotation_ = capture_.set(cv::CAP_PROP_ORIENTATION_AUTO, 0.0) &&
+                  capture_.get(cv::CAP_PROP_ORIENTATION_AUTO) == 0.0;
   ReadInfo();
+  try {
+    container_ = ProbeVideoContainer(path);
+    const VideoContainerInfo& c = container_;
+    if (own_rotation_ && (c.rotation_deg == 90 || c.rotation_deg == 270)) {
+      std::swap(info_.width_px, info_.height_px);
+    }
+    if (c.rotation_deg != 0) {
+      int slot = -1;
+      NoteQuirk(&slot, "rotation metadata " + std::to_string(c.rotation_deg) +
+                           " degrees: frames are decoded turned to display orientation (" +
+                           std::to_string(info_.width_px) + "x" + std::to_string(info_.height_px) +
+                           "); camera.yaml must describe frames of that size");
+    }
+    if (c.interlaced()) {
+      deinterlace_ = true;
+      top_field_first_ = c.field_order == "tt" || c.field_order == "tb";
+      int slot = -1;
+      NoteQuirk(&slot, std::string("interlaced source (") +
+                           (top_field_first_ ? "top" : "bottom") +
+                           " field first): each frame keeps that field and interpolates the "
+                           "other field's rows");
+    }
+    if (c.avg_fps > 0.0 && c.r_fps > 0.0 && std::abs(c.avg_fps - c.r_fps) > 0.01 * c.r_fps) {
+      vfr_from_container_ = true;
+      NoteQuirk(&vfr_slot_, "variable frame rate: mean " + Number("%.3f", c.avg_fps) +
+                                " fps, base rate " + Number("%.3f", c.r_fps) +
+                                " fps; frames are timed by their own PTS");
+    }
+    if (c.creation_time_text.empty()) {
+      VLOG(1) << path << ": no creation_time in the container";
+    } else if (!c.creation_time_ns) {
+      NoteQuirk(&slot_unused_, "creation_time '" + c.creation_time_text +
+                                   "' is not an ISO 8601 date-time; ignored");
+    }
+  } catch (const InputError& e) {
+    LOG(WARNING) << e.what() << " (container metadata unknown: no creation_time, rotation "
+                 << "or field order)";
+  }
+  // OpenCV gives no rate for some containers (MPEG-TS joins, raw streams): the
+  // container's mean (else base) rate then, else FrameClock's 30 (a raw stream's rate is
+  // libavformat's guess, no better).
+  for (const double fps : {container_.avg_fps, container_.r_fps}) {
+    if (info_.nominal_fps <= 0.0 && container_.has_timestamps && fps > 0.0 && fps <= kMaxPlausibleFps) {
+      info_.nominal_fps = fps;
+    }
+  }
+  clock_ = FrameClock(info_.nominal_fps);
   if (!Grab()) throw InputError(path, "video has no decodable frame");
   info_.first_t_v_ns = grabbed_t_ns_;
   info_.last_t_v_ns = grabbed_t_ns_;
@@ -64,7 +124,6 @@ void VideoSource::ReadInfo() {
   const double fps = capture_.get(cv::CAP_PROP_FPS);
   if (std::isfinite(fps) && fps > 0.0 && fps <= kMaxPlausibleFps) {
     info_.nominal_fps = fps;
-    fallback_fps_ = fps;
   }
   info_.width_px = static_cast<int>(capture_.get(cv::CAP_PROP_FRAME_WIDTH));
   info_.height_px = static_cast<int>(capture_.get(cv::CAP_PROP_FRAME_HEIGHT));
@@ -94,31 +153,54 @@ bool VideoSource::Grab() {
   return true;
 }
 
-TimestampNs VideoSource::Stamp(int64_t index) {
-  if (!fallback_) {
-    const double ms = capture_.get(cv::CAP_PROP_POS_MSEC);
-    const bool finite = std::isfinite(ms) && ms >= 0.0 && ms < kMaxPlausibleMs;
-    const TimestampNs t_ns = finite ? std::llround(ms * 1e6) : 0;
-    if (finite && (index == 0 || t_ns > base_t_ns_)) {
-      base_index_ = index;
-      base_t_ns_ = t_ns;
-      return t_ns;
-    }
-    fallback_ = true;
-    if (index == 0) {
-      base_index_ = 0;
-      base_t_ns_ = 0;
-    }
-    const std::string message =
-        FrameName(index) + ": presentation timestamp " + std::to_string(ms) +
-        " ms is not valid or not after the previous frame's; timing it and all later frames "
-        "as index / fps (" + std::to_string(fallback_fps_) + " fps" +
-        (info_.nominal_fps > 0.0 ? "" : ", assumed: the container gives none") + ")";
-    LOG(WARNING) << report_.file << ": " << message;
-    ReportWarn(&report_, InputLocation{report_.file, 0, -1}, message);
+void VideoSource::NoteQuirk(int* slot, const std::string& message) {
+  if (*slot >= 0 && *slot < static_cast<int>(report_.issues.size())) {
+    report_.issues[static_cast<size_t>(*slot)].message = message;
+    return;
   }
-  return base_t_ns_ + std::llround(static_cast<double>(index - base_index_) * 1e9 /
-                                   fallback_fps_);
+  if (*slot >= 0) return;  // the issue list was full
+  LOG(WARNING) << report_.file << ": " << message;
+  const size_t before = report_.issues.size();
+  ReportWarn(&report_, InputLocation{report_.file, 0, -1}, message);
+  *slot = report_.issues.size() > before ? static_cast<int>(before) : -2;
+}
+
+TimestampNs VideoSource::Stamp(int64_t index) {
+  const int64_t bad_before = clock_.bad_frames();
+  const TimestampNs t = clock_.Stamp(index, capture_.get(cv::CAP_PROP_POS_MSEC));
+  if (clock_.bad_frames() > bad_before) {
+    NoteQuirk(&bad_pts_slot_,
+              FrameName(clock_.first_bad_index()) + ": presentation timestamp " +
+                  std::to_string(clock_.first_bad_pts_ms()) +
+                  " ms is not valid or not after the previous frame's; " +
+                  std::to_string(clock_.bad_frames()) + " such frame(s) so far (" +
+                  std::to_string(clock_.rebases()) + " going back, repeated or restarted), " +
+                  "each timed 1 / fps (" + std::to_string(clock_.fps()) + " fps" +
+                  (clock_.fps_assumed() ? ", assumed: the container gives none" : "") +
+                  ") after the last well-timed frame, later frames keeping their own steps");
+  }
+  // Variable frame rate seen in the steps (beyond 1 in 20 of them), when the container did
+  // not already say so.
+  const int64_t irregular = clock_.irregular_steps();
+  if (irregular >= 3 && irregular * 20 > index && !vfr_from_container_ &&
+      irregular != noted_irregular_) {
+    noted_irregular_ = irregular;
+    NoteQuirk(&vfr_slot_, "variable frame rate: " + std::to_string(irregular) +
+                              " frame step(s) differ from 1 / " + Number("%.3f", clock_.fps()) +
+                              " s by more than 10 %; frames are timed by their own PTS");
+  }
+  return t;
+}
+
+void VideoSource::Deinterlace(cv::Mat* image) const {
+  const int rows = image->rows;
+  const int keep = top_field_first_ ? 0 : 1;
+  for (int r = 1 - keep; r < rows; r += 2) {
+    const int above = r - 1 >= 0 ? r - 1 : r + 1;
+    const int below = r + 1 < rows ? r + 1 : r - 1;
+    if (above < 0 || above >= rows) continue;
+    cv::addWeighted(image->row(above), 0.5, image->row(below), 0.5, 0.0, image->row(r));
+  }
 }
 
 bool VideoSource::Next(Frame* frame) {
@@ -142,6 +224,13 @@ bool VideoSource::Next(Frame* frame) {
       ReportSkip(&report_, InputLocation{report_.file, 0, -1},
                  FrameName(grabbed_index_) + ": cannot decode, skipped");
       continue;
+    }
+    if (deinterlace_) Deinterlace(&image);  // on the coded rows, before any turn
+    if (own_rotation_ && container_.rotation_deg != 0) {
+      cv::rotate(image, image,
+                 container_.rotation_deg == 90    ? cv::ROTATE_90_CLOCKWISE
+                 : container_.rotation_deg == 180 ? cv::ROTATE_180
+                                                  : cv::ROTATE_90_COUNTERCLOCKWISE);
     }
     frame->index = grabbed_index_;
     frame->t_v_ns = grabbed_t_ns_;
