@@ -73,6 +73,14 @@ std::optional<GpsLogFormat> SniffContent(const std::string& path) {
   return std::nullopt;
 }
 
+bool HeadIsVideoContainer(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(16, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<size_t>(std::max<std::streamsize>(in.gcount(), 0)));
+  return IsVideoContainer(head);
+}
+
 }  // namespace
 
 const char* ToString(GpsLogFormat format) {
@@ -103,6 +111,10 @@ std::optional<GpsLogFormat> DetectGpsLogFormat(const std::string& path) {
 
 GpsLog ReadGpsLog(const std::string& path, const GpsReaderOptions& options) {
   const std::optional<GpsLogFormat> format = DetectGpsLogFormat(path);
+  if (!format && HeadIsVideoContainer(path)) {
+    // A video without a telemetry track (or one libavformat cannot open): say which.
+    return ReadVideoTelemetry(path, options).log;
+  }
   if (!format) {
     throw InputError(path, "unknown GPS log format; accepted: .csv (header time,lat,lon,alt"
                            "[,hacc,vacc]), NMEA 0183 (.nmea, .nmea0183, .txt of $ sentences), "

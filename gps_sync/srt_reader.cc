@@ -388,7 +388,14 @@ GpsLog ReadSrtCues(const std::vector<SrtCue>& cues, const std::string& name,
     blocks.push_back(std::move(b));
   }
   if (blocks.empty()) throw InputError(name, "the subtitle track has no subtitle");
-  return BlocksToLog(blocks, name, "srt-track", options);
+  GpsLog log = BlocksToLog(blocks, name, "srt-track", options);
+  // A track has no lines: the "line" of its records is the subtitle's number.
+  const std::string line_word = " (same time as line ";
+  for (InputIssue& issue : log.report.issues) {
+    const size_t at = issue.message.find(line_word);
+    if (at != std::string::npos) issue.message.replace(at, line_word.size(), " (same time as subtitle ");
+  }
+  return log;
 }
 
 }  // namespace orthofuse

@@ -56,7 +56,8 @@ struct SrtCue {
 // Each cue parsed as one SRT block whose subtitle start is the cue's t_v_ns (so the clock
 // choice and every layout work as for a .SRT file); GpsLog::format is "srt-track". Cues
 // that give no fix are skipped and reported as "name:<record>: subtitle <record> at <t> s:
-// <why>". Throws InputError when there is no cue or no fix.
+// <why>" (a dropped duplicate time: "name:<record>: duplicate timestamp <t> (same time as
+// subtitle <k>), dropped"). Throws InputError when there is no cue or no fix.
 GpsLog ReadSrtCues(const std::vector<SrtCue>& cues, const std::string& name,
                    const GpsReaderOptions& options);
 

@@ -178,54 +178,15 @@ GpsLog ReadSubtitleTrack(AVFormatContext* ctx, int index, const std::string& pat
       cue.text = SubtitleText(sub);
       avsubtitle_free(&sub);
     }
+    // An empty subtitle is how MP4 muxers fill the gaps between cues: not a cue. Cues are
+    // numbered without them, so record k is the k-th subtitle of the .SRT it came from.
+    if (cue.error.empty() && cue.text.find_first_not_of(" \t\r\n") == std::string::npos) return;
     cues.push_back(std::move(cue));
   });
   return ReadSrtCues(cues, path, options);
 }
 
-bool TakeDigits(const std::string& s, size_t* i, size_t n, int* v) {
-  if (*i + n > s.size()) return false;
-  *v = 0;
-  for (size_t k = 0; k < n; ++k) {
-    const char c = s[*i + k];
-    if (!std::isdigit(static_cast<unsigned char>(c))) return false;
-    *v = *v * 10 + (c - '0');
-  }
-  *i += n;
-  return true;
-}
-
 }  // namespace
-
-bool ParseIsoDateTime(const std::string& text, TimestampNs* t_ns) {
-  int y = 0, mo = 0, d = 0, h = 0, mi = 0, sec = 0;
-  size_t i = 0;
-  auto sep = [&](const char* accepted) {
-    if (i >= text.size() || std::string(accepted).find(text[i]) == std::string::npos) return false;
-    ++i;
-    return true;
-  };
-  if (!TakeDigits(text, &i, 4, &y) || !sep("-") || !TakeDigits(text, &i, 2, &mo) || !sep("-") ||
-      !TakeDigits(text, &i, 2, &d) || !sep("T ") || !TakeDigits(text, &i, 2, &h) || !sep(":") ||
-      !TakeDigits(text, &i, 2, &mi) || !sep(":") || !TakeDigits(text, &i, 2, &sec)) {
-    return false;
-  }
-  if (y < 1970 || y > 2200 || mo < 1 || mo > 12 || d < 1 || d > 31 || h > 23 || mi > 59 || sec > 60) {
-    return false;
-  }
-  int64_t frac_ns = 0;
-  if (i < text.size() && text[i] == '.') {
-    int64_t scale = 100000000;
-    for (++i; i < text.size() && std::isdigit(static_cast<unsigned char>(text[i])); ++i) {
-      frac_ns += (text[i] - '0') * scale;
-      scale /= 10;
-    }
-  }
-  if (i < text.size() && text[i] == 'Z') ++i;
-  if (i != text.size()) return false;
-  *t_ns = UtcToUnixNs(y, mo, d, h, mi, 0.0) + int64_t{sec} * kNsPerSecond + frac_ns;
-  return true;
-}
 
 std::string AssDialogueToText(const std::string& ass) {
   size_t i = 0;
@@ -281,8 +242,9 @@ VideoTelemetry ReadVideoTelemetry(const std::string& path, const GpsReaderOption
       t.log = ReadSubtitleTrack(ctx.get(), t.probe.stream_index, path, options);
       break;
     case VideoTelemetryKind::kNone:
-      throw InputError(path, "no telemetry track (neither a GoPro gpmd track nor a text "
-                             "subtitle track)");
+      throw InputError(path, "no telemetry track (neither a GoPro gpmd data track nor a text "
+                             "subtitle track): this video carries no GPS; its GPS log must "
+                             "come from a separate file");
   }
   LOG(INFO) << path << ": " << t.probe.codec << " telemetry track, " << t.log.fixes.size()
             << " fixes" << (t.probe.creation_time_text.empty()

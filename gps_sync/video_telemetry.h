@@ -3,6 +3,7 @@
 #include <optional>
 #include <string>
 
+#include "core/video_container.h"  // ParseIsoDateTime
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/gps_reader_options.h"
 
@@ -48,10 +49,6 @@ VideoTelemetryProbe ProbeVideoTelemetry(const std::string& path);
 //   VideoTelemetry t = ReadVideoTelemetry("DJI_0001.MP4", GpsReaderOptions());
 //   if (t.probe.creation_time_ns) ...
 VideoTelemetry ReadVideoTelemetry(const std::string& path, const GpsReaderOptions& options);
-
-// "2020-04-02T15:19:58.000000Z" (also with a space, without fraction or "Z") → ns since the
-// Unix epoch, read as UTC; false when it is not such a date-time.
-bool ParseIsoDateTime(const std::string& text, TimestampNs* t_ns);
 
 // The plain text of a subtitle in libavcodec's ASS form ("0,0,Default,,0,0,0,,text"):
 // after the 8 leading fields, "\N" as a line break, "{...}" override tags removed.
