@@ -100,5 +100,49 @@ TEST(Cli, InfoOnEverySrtSample) {
   }
 }
 
+// A DJI-style MP4 with its telemetry as a mov_text subtitle track, made by the ffmpeg
+// program: `info` shows the track as the video's GPS log and the container's clock; a video
+// without telemetry given as --gps is refused, naming it.
+TEST(Cli, InfoOnVideoWithEmbeddedTelemetry) {
+  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) GTEST_SKIP() << "no ffmpeg program";
+  const std::string dir = testing::MakeTempDir("cli");
+  std::string srt;
+  for (int k = 0; k < 3; ++k) {
+    srt += std::to_string(k + 1) + "\n00:00:0" + std::to_string(k) + ",000 --> 00:00:0" +
+           std::to_string(k + 1) + ",000\nF/3.2, SS 160, ISO 100, EV 0, GPS (8.209" +
+           std::to_string(k) + ", 47.4692, 18), D 49.21m, H 45.60m, H.S 0.00m/s, V.S 0.00m/s\n\n";
+  }
+  testing::WriteFile(dir + "/t.srt", srt);
+  const std::string video = dir + "/DJI_0001.MP4";
+  const std::string cmd = "ffmpeg -nostdin -v error -y -f lavfi -i testsrc=s=64x48:r=10:d=3 -i " + dir +
+                          "/t.srt -map 0:v -map 1:s -c:v mpeg4 -c:s mov_text -metadata "
+                          "creation_time=2017-08-01T10:00:00Z " + video;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  CliRun r = Orthofuse("info " + video);
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(Has(r, video + ": video file")) << r.out;
+  EXPECT_TRUE(Has(r, "gps log:      " + video + " (srt-track)")) << r.out;
+  EXPECT_TRUE(Has(r, "fixes:      3,")) << r.out;
+  EXPECT_TRUE(Has(r, "container:    mov,mp4,m4a,3gp,3g2,mj2, mpeg4 64x48, start 0.000 s")) << r.out;
+  EXPECT_TRUE(Has(r, "created:      1501581600.000000000 s UTC")) << r.out;
+  EXPECT_TRUE(Has(r, "frame times:  30 frames by PTS, t_v 0 .. 2.900 s, median interval 100.000 ms")) << r.out;
+
+  const std::string plain = dir + "/plain.mp4";
+  ASSERT_EQ(std::system(("ffmpeg -nostdin -v error -y -f lavfi -i testsrc=s=64x48:r=10:d=1 -c:v mpeg4 " + plain).c_str()), 0);
+  r = Orthofuse("info " + plain);
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(Has(r, "gps log:      none found")) << r.out;
+  // A flight folder (video + camera.yaml) run with that video as its GPS log.
+  const char* src = std::getenv("ORTHOFUSE_SOURCE_DIR");
+  ASSERT_NE(src, nullptr);
+  const std::string flight = dir + "/flight";
+  ASSERT_EQ(std::system(("mkdir -p " + flight + " && cp " + plain + " " + flight + "/video.mp4 && cp " +
+                         std::string(src) + "/config/cameras/sim_960x540.yaml " + flight + "/camera.yaml").c_str()), 0);
+  r = Orthofuse("run " + flight + " --gps " + plain + " --out " + dir + "/session");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_TRUE(Has(r, plain + ": no telemetry track (neither a GoPro gpmd data track nor a text subtitle track)"))
+      << r.out;
+}
+
 }  // namespace
 }  // namespace orthofuse

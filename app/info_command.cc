@@ -15,6 +15,7 @@
 #include "core/camera_io.h"
 #include "core/frame_source.h"
 #include "core/npu_dataset.h"
+#include "core/video_container.h"
 #include "gps_sync/gps_log.h"
 #include "render/gl_backends.h"
 
@@ -66,6 +67,29 @@ int RunInfo(const InfoArgs& args, const AppConfig& config) {
     std::snprintf(buf, sizeof(buf), "%.3f s (%.3f fps)", span, f.nominal_fps);
     std::cout << "  duration:     " << buf << "\n"
               << "  video clock:  " << FormatSeconds(f.first_t_v_ns) << " .. " << FormatSeconds(f.last_t_v_ns) << " s\n";
+    if (summary.container) {
+      const VideoContainerInfo& c = *summary.container;
+      std::cout << "  container:    " << c.BriefReport() << "\n";
+      if (c.creation_time_ns) {
+        std::cout << "  created:      " << FormatSeconds(*c.creation_time_ns)
+                  << " s UTC by the camera's clock (a prior for the GPS time sync: cameras "
+                     "often write local time)\n";
+      }
+    }
+    if (summary.container) {
+      // Every frame's PTS from the packets (no decoding): the quirks a run will meet.
+      try {
+        const VideoFrameTimes t = ReadVideoFrameTimes(f.path);
+        const TimestampNs last = t.t_v_ns.empty() ? 0 : *std::max_element(t.t_v_ns.begin(), t.t_v_ns.end());
+        std::snprintf(buf, sizeof(buf), "%zu frames by PTS, t_v 0 .. %.3f s, median interval %.3f ms",
+                      t.t_v_ns.size(), NsToSeconds(last), t.median_interval_s * 1e3);
+        std::cout << "  frame times:  " << buf << "\n";
+        for (const std::string& note : t.Notes()) std::cout << "    note:       " << note << "\n";
+      } catch (const InputError& e) {
+        std::cout << "  frame times:  " << e.what() << "\n";
+      }
+    }
+    if (!summary.container_error.empty()) std::cout << "  container:    " << summary.container_error << "\n";
     PrintIssues(summary.frame_report, args.max_issues);
   }
   std::cout << "  camera:       " << summary.camera_text << "\n";

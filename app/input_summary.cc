@@ -204,6 +204,13 @@ InputSummary SummariseInput(const std::string& path, const std::string& camera_p
              : k == "video" ? "video file" : k;
     for (const std::string& log : logs) s.gps.push_back(SummariseGps(log, config.gps));
     if (embedded_gps) s.gps.push_back(SummariseGps(path, config.gps));
+    if (k == "video") {
+      try {
+        s.container = ProbeVideoContainer(s.frames->path);
+      } catch (const InputError& e) {
+        s.container_error = e.what();
+      }
+    }
     if (k == "photo-folder") s.gps.push_back(SummariseGps(path, config.gps));
     if (k == "npu-dataset") {
       InputReport traj_report;

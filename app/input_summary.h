@@ -7,6 +7,7 @@
 #include "app/app_config.h"
 #include "core/camera.h"
 #include "core/frame_source.h"
+#include "core/video_container.h"
 #include "gps_sync/gps_fix.h"
 
 namespace orthofuse {
@@ -31,6 +32,9 @@ struct InputSummary {
   std::string camera_text;      // the model, its parameters and where it came from
   std::string trajectory_text;  // NPU datasets: poses, span, path length, bounds
   std::vector<GpsSummary> gps;
+  // Videos: what the container says (creation_time, start, rotation, field order).
+  std::optional<VideoContainerInfo> container;
+  std::string container_error;  // set when libavformat could not read the container
 };
 
 // Looks at `path` (a GPS log, a video, a photo, a flight/frame/photo folder or an NPU

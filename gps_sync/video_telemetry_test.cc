@@ -190,6 +190,33 @@ TEST(VideoTelemetry, GoProGpmdTrackThroughReadGpsLog) {
   }
 }
 
+// The ffmpeg program itself can mux a gpmd track, into MOV only (its "mp4" muxer refuses
+// the tag) and one payload per input file (the raw data demuxer cuts packets at 1 KiB):
+// `ffmpeg -i video.mp4 -f data -i payload.bin -map 0:v -map 1 -c copy -tag:d gpmd x.MOV`.
+TEST(VideoTelemetry, GpmdTrackMuxedByTheFfmpegProgram) {
+  if (!HaveFfmpeg()) GTEST_SKIP() << "the ffmpeg program is absent (scripts/install-deps.sh installs it)";
+  const std::string dir = MakeTempDir("telemetry");
+  const std::string plain = WritePlainVideo(dir + "/plain.mp4");
+  const Bytes payload = Gps5Payload(7, 0);
+  ASSERT_LT(payload.size(), 1024u);
+  WriteFile(dir + "/gpmf.bin", std::string(payload.begin(), payload.end()));
+  const std::string video = dir + "/GOPR0001.MOV";
+  const std::string cmd = "ffmpeg -nostdin -v error -y -i " + plain + " -f data -i " + dir +
+                          "/gpmf.bin -map 0:v -map 1:0 -c copy -tag:d:0 gpmd " + video;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  ASSERT_EQ(DetectGpsLogFormat(video), GpsLogFormat::kGpmf);
+  const GpsLog log = ReadGpsLog(video, GpsReaderOptions());
+  EXPECT_TRUE(log.report.issues.empty()) << log.report.BriefReport();
+  ASSERT_EQ(log.fixes.size(), 4u);
+  for (int k = 0; k < 4; ++k) {
+    const GpsFix& f = log.fixes[static_cast<size_t>(k)];
+    EXPECT_NEAR(f.lat_deg, 47.3976541 + 1e-5 * k, 1e-9);
+    EXPECT_EQ(f.t_g_ns, UtcToUnixNs(2023, 6, 15, 10, 30, 7.0) + int64_t{250000000} * k);
+    // One payload without a duration: its samples are spread over GoPro's 1 s.
+    EXPECT_EQ(*f.t_v_ns, int64_t{250000000} * k);
+  }
+}
+
 TEST(VideoTelemetry, BrokenGpmdPayloadIsReportedWithItsFileOffset) {
   const std::string dir = MakeTempDir("telemetry");
   const std::string plain = WritePlainVideo(dir + "/plain.mp4");
