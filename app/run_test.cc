@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -11,6 +12,7 @@
 #include "app/app_config.h"
 #include "app/commands.h"
 #include "app/run_command.h"
+#include "app/sim_scenario.h"
 #include "core/trajectory_eval.h"
 #include "gps_sync/geodesy.h"
 #include "gps_sync/gps_log.h"
@@ -84,6 +86,38 @@ TEST(Run, RecoversTheClockOffsetAndGeoreferencesTheMosaic) {
   EXPECT_LT(e.horizontal_error_m.rmse, 2.0);
   EXPECT_LT(e.vertical_error_m.rmse, 3.0);
   EXPECT_LT(e.rotation_error_deg.rmse, 3.0);
+}
+
+// A DJI-style flight: the telemetry only as a mov_text subtitle track inside video.mp4 (the
+// simulator's gps.SRT muxed in by the ffmpeg program, then removed), the video's clock from
+// 0. `run` finds the track as the flight's GPS log and recovers t_vg on that clock.
+TEST(Run, UsesTheTelemetryTrackInsideTheVideo) {
+  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0) GTEST_SKIP() << "no ffmpeg program";
+  const std::string flight = testing::MakeTempDir("run_flight");
+  SimulateArgs sim;
+  sim.out_dir = flight;
+  sim.force = true;
+  sim.sets = {"flight.duration_s=36", "flight.lane_length_m=100", "flight.fps=5", "world.margin_m=60",
+              "camera.format=mp4", "gps.formats=[srt]", "gps.t_vg_s=-1.3"};
+  ASSERT_EQ(RunSimulate(sim), 0);
+  const std::string cmd = "cd " + flight + " && ffmpeg -nostdin -v error -y -i video.mp4 -i gps.SRT "
+                          "-map 0:v -map 1:s -c:v copy -c:s mov_text with_track.mp4 && "
+                          "mv with_track.mp4 video.mp4 && rm gps.SRT";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  ASSERT_EQ(DetectGpsLogFormat(flight + "/video.mp4"), GpsLogFormat::kSrtTrack);
+
+  const std::string session = testing::MakeTempDir("run_session");
+  RunArgs args;
+  args.input = flight;
+  args.out_dir = session;
+  args.force = true;
+  args.deterministic = true;
+  ASSERT_EQ(RunRun(args, DefaultAppConfig()), 0);
+  ASSERT_TRUE(fs::exists(session + "/mosaic.vrt"));
+  const std::string sync = ReadAll(session + "/sync.json");
+  // The folder's t_vg: the GPS clock at the video's t_v = 0 (video_start_s) - 1.3 s.
+  const double truth = SimScenario().flight.video_start_s - 1.3;
+  EXPECT_NEAR(JsonNumber(sync, "t_vg_s"), truth, 0.1) << sync.substr(0, 800);
 }
 
 // Brighton Beach: 18 DJI photos with EXIF GPS and gimbal attitude (real data). The photo
