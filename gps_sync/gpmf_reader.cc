@@ -241,6 +241,7 @@ struct Stream {
   std::optional<TimestampNs> gpsu_ns;
   std::optional<int> fix;
   std::optional<double> dop;
+  std::string altitude_ref;               // GPSA ("MSLV": mean sea level); empty: WGS 84
   std::vector<std::vector<double>> rows;  // GPS5 or GPS9 samples
   uint32_t key = 0;                       // which of the two
   size_t data_at = 0;                     // offset of the (first) data KLV
@@ -339,6 +340,10 @@ class PayloadParser {
     } else if (k.key == Key("TYPE")) {
       s->type.assign(reinterpret_cast<const char*>(b_.data() + k.value_at), k.value_size);
       s->type.erase(std::find(s->type.begin(), s->type.end(), '\0'), s->type.end());
+    } else if (k.key == Key("GPSA")) {
+      if (k.value_size >= 4) {
+        s->altitude_ref.assign(reinterpret_cast<const char*>(b_.data() + k.value_at), 4);
+      }
     } else if (k.key == Key("GPSU")) {
       TimestampNs t = 0;
       if (ParseGpsu(b_, k, &t)) {
@@ -381,6 +386,7 @@ class PayloadParser {
       const DurationNs offset = static_cast<DurationNs>(static_cast<double>(duration) * i / n);
       GpmfGpsSample g;
       g.key = KeyName(s.key);
+      g.altitude_msl = s.altitude_ref == "MSLV";
       g.byte_offset = static_cast<int64_t>(s.data_at);
       g.t_v_ns = payload_.t_v_ns + offset;
       g.lat_deg = r[0], g.lon_deg = r[1], g.alt_m = r[2];
@@ -432,7 +438,9 @@ bool SampleToFix(const GpmfGpsSample& s, GpsFix* fix, std::string* why) {
   fix->lat_deg = s.lat_deg;
   fix->lon_deg = s.lon_deg;
   fix->alt_m = std::isfinite(s.alt_m) ? s.alt_m : std::nan("");
-  fix->alt_ref = std::isfinite(s.alt_m) ? AltitudeReference::kEllipsoid : AltitudeReference::kUnknown;
+  fix->alt_ref = !std::isfinite(s.alt_m) ? AltitudeReference::kUnknown
+                 : s.altitude_msl        ? AltitudeReference::kMeanSeaLevel
+                                         : AltitudeReference::kEllipsoid;
   return true;
 }
 

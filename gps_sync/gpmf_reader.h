@@ -22,8 +22,10 @@ namespace orthofuse {
 //         and GPSP (DOP x 100) per payload; sample k of n is at GPSU + k x spacing.
 //   GPS9  lat, lon, alt, 2D, 3D speed, days since 2000-01-01, seconds since midnight, DOP,
 //         fix per sample (TYPE "lllllllSS"), each sample timed by its own date and time.
-// Samples without a lock (fix < 2) or with DOP above kMaxGpmfDop are skipped. TSMP, STMP
-// and UNIT are read and ignored (the MP4 sample times are the clock).
+// GPSA (altitude reference, FourCC; "MSLV" = mean sea level, newer cameras) makes the
+// altitudes MSL; without it they are WGS 84 ellipsoidal. Samples without a lock (fix < 2)
+// or with DOP above kMaxGpmfDop are skipped. TSMP, STMP and UNIT are read and ignored (the
+// MP4 sample times are the clock).
 //
 // Video clock: a payload is one MP4 sample of the gpmd track; its samples are spread evenly
 // over the payload's duration: t_v = payload PTS + k x duration / n.
@@ -52,6 +54,7 @@ struct GpmfGpsSample {
   double speed_2d_mps = 0.0, speed_3d_mps = 0.0;
   double dop = 0.0;            // dilution of precision (GPSP / 100); 0 unknown
   int fix = -1;                // 0 none, 2 2D, 3 3D; -1 not reported
+  bool altitude_msl = false;   // the stream's GPSA is "MSLV" (mean sea level), else WGS 84
   std::string key;             // "GPS5" or "GPS9"
   int64_t byte_offset = 0;     // of its KLV
 };
@@ -61,7 +64,8 @@ struct GpmfGpsSample {
 std::vector<GpmfGpsSample> ParseGpmfGps(const GpmfPayload& payload, InputReport* report);
 
 // Reads the GPS fixes of a whole gpmd track (payloads in any order) into a GpsLog of format
-// "gpmf": t_g from GPSU / GPS9 time, t_v_ns from the payload times, alt_ref kEllipsoid.
+// "gpmf": t_g from GPSU / GPS9 time, t_v_ns from the payload times, alt_ref kEllipsoid
+// (kMeanSeaLevel under GPSA "MSLV").
 // `name` is the file for messages. Throws InputError when no sample is usable.
 GpsLog ReadGpmfPayloads(const std::vector<GpmfPayload>& payloads, const std::string& name,
                         const GpsReaderOptions& options);

@@ -129,6 +129,21 @@ TEST(GpmfReader, ReadPayloadsSkipsSamplesWithoutLockAndTimesByNextPayload) {
   EXPECT_NEAR(log.fixes[0].alt_m, 512.345, 1e-9);
 }
 
+// GPSA "MSLV" (newer cameras): the altitudes are above mean sea level.
+TEST(GpmfReader, GpsaMslvMakesAltitudesMsl) {
+  std::vector<int64_t> gps5 = {473976541, 85443210, 512345, 4500, 470};
+  const Bytes stream = Nest("STRM", {Int32s("GPSF", 'L', {3}, 1), Gpsu(), Uint16("GPSP", 150),
+                                     Klv("GPSA", 'F', 4, 1, Bytes{'M', 'S', 'L', 'V'}),
+                                     Int32s("SCAL", 'l', {10000000, 10000000, 1000, 1000, 100}, 1),
+                                     Int32s("GPS5", 'l', gps5, 5)});
+  const GpsLog msl = ReadGpmfPayloads({Payload(Device({stream}), 0.0)}, "msl.mp4", GpsReaderOptions());
+  ASSERT_EQ(msl.fixes.size(), 1u);
+  EXPECT_EQ(msl.fixes[0].alt_ref, AltitudeReference::kMeanSeaLevel);
+  EXPECT_NEAR(msl.fixes[0].alt_m, 512.345, 1e-9);
+  const GpsLog wgs = ReadGpmfPayloads({Payload(Device({Gps5Stream()}), 0.0)}, "wgs.mp4", GpsReaderOptions());
+  EXPECT_EQ(wgs.fixes[0].alt_ref, AltitudeReference::kEllipsoid);
+}
+
 TEST(GpmfReader, LowQualityGps5IsSkipped) {
   EXPECT_THROW(ReadGpmfPayloads({Payload(Device({Gps5Stream(0)}), 0.0)}, "nolock.mp4", GpsReaderOptions()),
                InputError);
