@@ -606,6 +606,10 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
   std::printf("run: %s, %s\n  camera: %s\n  GPS: %s (%zu fixes, %s), ENU origin %.7f %.7f, EPSG:%d\n",
               summary.kind.c_str(), summary.frames->BriefReport().c_str(), summary.camera_text.c_str(),
               gps_path.c_str(), log.fixes.size(), log.format.c_str(), origin.lat_deg, origin.lon_deg, epsg);
+  if (summary.container) {
+    // The container's own clock (creation_time, the camera's clock: a prior for t_vg).
+    std::printf("  video container: %s\n", summary.container->BriefReport().c_str());
+  }
   std::fflush(stdout);
 
   Backend backend(args, config, *summary.camera, log.fixes, enu, epsg, photos);
