@@ -134,6 +134,34 @@ TEST(VideoContainer, VariableFrameRateKeepsEachFramesTime) {
       << report.issues[0].message;
 }
 
+// H.264 with B-frames: packets come in decode order, presentation order differs; both the
+// packet scan and the decoder give every frame at k / fps from the first frame.
+TEST(VideoContainer, BFramesAreReorderedIntoPresentationOrder) {
+  REQUIRE_FFMPEG();
+  if (std::system("ffmpeg -hide_banner -encoders 2>/dev/null | grep -q libx264") != 0) {
+    GTEST_SKIP() << "this FFmpeg has no libx264 encoder";
+  }
+  const std::string dir = MakeTempDir("container");
+  for (const std::string name : {"/b.mp4", "/b.ts"}) {
+    const std::string path = dir + name;
+    Ffmpeg("-f lavfi -i testsrc=s=64x48:r=10:d=3 -c:v libx264 -bf 3 -g 12 -pix_fmt yuv420p " + path);
+    const VideoFrameTimes t = ReadVideoFrameTimes(path);
+    ASSERT_EQ(t.t_v_ns.size(), 30u) << path;
+    for (size_t k = 0; k < 30; ++k) EXPECT_EQ(t.t_v_ns[k], static_cast<int64_t>(k) * 100000000) << path << " " << k;
+    EXPECT_EQ(t.backward_steps, 0) << path;
+    EXPECT_FALSE(t.variable_rate) << path;
+    // OpenCV 4.6 gives PTS 0 for the frames it drains from the decoder at the end (the
+    // B-frame delay: here the last 2): the "last frame with PTS 0" of recorded videos. They
+    // are timed 1 / fps apart, which is their true time, and reported once.
+    InputReport report;
+    EXPECT_EQ(DecodeTimes(path, &report), t.t_v_ns) << path;
+    ASSERT_EQ(report.issues.size(), 1u) << Issues(report);
+    EXPECT_EQ(report.issues[0].message.rfind("frame 28: presentation timestamp 0.000000 ms is not valid or not "
+                                             "after the previous frame's; 2 such frame(s) so far", 0), 0u)
+        << report.issues[0].message;
+  }
+}
+
 // Two recordings concatenated as MPEG-TS (as `cat` joins them): the PTS restart at frame 10.
 TEST(VideoContainer, PtsRestartIsRebasedAndReportedOnce) {
   REQUIRE_FFMPEG();
