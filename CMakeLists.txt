@@ -26,7 +26,15 @@ if(ORTHOFUSE_BUILD_TESTS)
   enable_testing()
 endif()
 
-# Dependencies point one way: core <- gps_sync <- blender <- render <- app.
+# Private headers (<module>/internal/) are only for their own module: checked at every build.
+add_custom_target(check_private_headers ALL
+  COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/CheckPrivateHeaders.cmake
+  COMMENT "Checking that no module includes another's internal/ headers" VERBATIM)
+
+# Libraries, each a folder and an idea (docs/architecture.md has the picture):
+#   core/base <- core/geometry <- core/sources <- core/slam <- gps_sync
+#   core/geometry <- blender <- render
+#   blender + gps_sync <- app/sim, app/eval <- app/pipeline <- app (the executable)
 add_subdirectory(core)
 add_subdirectory(gps_sync)
 add_subdirectory(blender)

@@ -53,6 +53,42 @@ TEST(Cli, BadInputIsOneLineAndExitTwo) {
   EXPECT_TRUE(Has(r, "gps.csv")) << r.out;
 }
 
+// A two-second simulated flight, made once for the tests that need a valid input.
+const std::string& TinyFlight() {
+  static const std::string flight = [] {
+    const std::string dir = testing::MakeTempDir("cli_flight") + "/flight";
+    const CliRun r = Orthofuse("simulate --out " + dir +
+                               " --set flight.duration_s=2 --set flight.fps=5 --set world.margin_m=30");
+    EXPECT_EQ(r.status, 0) << r.out;
+    return dir;
+  }();
+  return flight;
+}
+
+TEST(Cli, ExitCodesSayWhoseFaultItIs) {
+  // A CLI usage error is bad input (2), with CLI11's message.
+  CliRun r = Orthofuse("run --no-such-option");
+  EXPECT_EQ(r.status, 2) << r.out;
+  r = Orthofuse("run " + TinyFlight() + " --out /tmp/x --max-frames 0");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_TRUE(Has(r, "--max-frames")) << r.out;
+  // A folder that cannot be created is the machine's failure (3), not the input's.
+  r = Orthofuse("run " + TinyFlight() + " --out /proc/orthofuse-cannot-write-here");
+  EXPECT_EQ(r.status, 3) << r.out;
+  EXPECT_TRUE(Has(r, "/proc/orthofuse-cannot-write-here")) << r.out;
+}
+
+TEST(Cli, EveryInputCommandTakesCamera) {
+  // An unknown profile is named, whichever command is given it.
+  for (const char* cmd : {"info", "run", "map", "slam"}) {
+    const std::string out = testing::MakeTempDir("cli_camera") + "/out";
+    const CliRun r = Orthofuse(std::string(cmd) + " " + TinyFlight() + " --camera no-such-camera" +
+                               (std::string(cmd) == "info" ? "" : " --out " + out));
+    EXPECT_EQ(r.status, 2) << cmd << "\n" << r.out;
+    EXPECT_TRUE(Has(r, "no-such-camera")) << cmd << "\n" << r.out;
+  }
+}
+
 TEST(Cli, ConfigChecksDefaultYaml) {
   const std::string src = std::getenv("ORTHOFUSE_SOURCE_DIR");
   const CliRun r = Orthofuse("config " + src + "/config/default.yaml");

@@ -16,9 +16,10 @@ int RunConfig(const ConfigArgs& args) {
             << "\n"
             << "  blender: " << config.blender.num_bands << " bands, memory budget "
             << config.blender.memory_budget_mb << " MiB, gain compensation "
-            << (config.blender.gain_compensation ? "on" : "off") << ", view angle clip "
-            << config.blender.max_view_angle_deg << " deg, keyframes overlapping more than "
-            << config.blender.max_keyframe_overlap << " left out (run)\n"
+            << (config.blender.gain.enabled ? "on" : "off") << ", view angle clip "
+            << config.blender.ortho.max_view_angle_deg << " deg\n"
+            << "  pipeline: blend after " << config.pipeline.settle_keyframes << " keyframes settled, keyframes overlapping more than "
+            << config.pipeline.max_keyframe_overlap << " left out, ground cells " << config.pipeline.ground_cell_m << " m (run)\n"
             << "  sync:   t_vg searched over +-" << config.sync.search_window_s << " s, fixes without accuracy "
             << config.sync.default_hacc_m << " m / " << config.sync.default_vacc_m << " m, outlier gate "
             << config.sync.outlier_gate_m << " m, nadir prior ";

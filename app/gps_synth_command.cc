@@ -4,10 +4,10 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "core/npu_dataset.h"
-#include "core/random.h"
-#include "core/trajectory_eval.h"
-#include "gps_sync/geodesy.h"
+#include "core/sources/npu_dataset.h"
+#include "core/base/random.h"
+#include "app/eval/trajectory_eval.h"
+#include "core/geometry/geodesy.h"
 #include "gps_sync/gps_writers.h"
 
 namespace orthofuse {

@@ -10,11 +10,11 @@
 #include <iostream>
 
 #include "app/commands.h"
-#include "app/input_summary.h"
+#include "app/pipeline/input_summary.h"
 #include "blender/gdal_env.h"
-#include "core/camera_io.h"
-#include "core/frame_source.h"
-#include "core/npu_dataset.h"
+#include "core/geometry/camera_io.h"
+#include "core/sources/frame_source.h"
+#include "core/sources/npu_dataset.h"
 #include "gps_sync/gps_log.h"
 #include "render/gl_backends.h"
 

@@ -4,29 +4,48 @@
 
 #include <exception>
 #include <iostream>
+#include <limits>
+#include <new>
+#include <system_error>
 
 #include "app/commands.h"
-#include "app/eval_command.h"
-#include "app/map_command.h"
+#include "core/base/exit_codes.h"
+#include "app/sim/simulate.h"
+#include "app/eval/eval_command.h"
+#include "app/pipeline/known_poses.h"
 #include "app/run_command.h"
 #include "app/slam_command.h"
 #include "app/gps_synth_command.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
+#include "core/base/io_error.h"
 
 namespace {
 
 constexpr const char* kVersion = "orthofuse 0.1.0";
 
-// Bad input exits 2 with one line naming the file/line/key; anything else exits 1.
+// Bad input exits 2 with one line naming the file/line/key; an I/O or resource failure 3;
+// anything else 1 (core/base/exit_codes.h).
 int Guarded(const std::function<int()>& job) {
   try {
     return job();
   } catch (const orthofuse::InputError& e) {
     std::cerr << "orthofuse: error: " << e.what() << "\n";
-    return 2;
+    return orthofuse::kExitBadInput;
+  } catch (const orthofuse::IoError& e) {
+    std::cerr << "orthofuse: I/O failure: " << e.what() << "\n";
+    return orthofuse::kExitIoError;
+  } catch (const std::bad_alloc& e) {
+    std::cerr << "orthofuse: out of memory: " << e.what() << "\n";
+    return orthofuse::kExitIoError;
+  } catch (const std::system_error& e) {
+    std::cerr << "orthofuse: I/O failure: " << e.what() << "\n";
+    return orthofuse::kExitIoError;
+  } catch (const std::ios_base::failure& e) {
+    std::cerr << "orthofuse: I/O failure: " << e.what() << "\n";
+    return orthofuse::kExitIoError;
   } catch (const std::exception& e) {
     std::cerr << "orthofuse: failed: " << e.what() << "\n";
-    return 1;
+    return orthofuse::kExitInternalError;
   }
 }
 
@@ -111,6 +130,8 @@ int main(int argc, char** argv) {
                       "(overrides blender.memory_budget_mb)")
       ->check(CLI::Range(1, 1 << 20));
   map_cmd->add_flag("--force", map_args.force, "write into a folder that is not empty");
+  std::string map_camera;
+  map_cmd->add_option("--camera", map_camera, "camera profile name or YAML file (default: the input's own)");
   int64_t map_stride = 0;
   map_cmd->add_option("--stride", map_stride, "use every n-th frame as a keyframe (overrides frames.stride)")
       ->check(CLI::PositiveNumber);
@@ -119,7 +140,7 @@ int main(int argc, char** argv) {
   bool no_gain = false;
   map_cmd->add_flag("--no-gain-compensation", no_gain, "blend keyframes with their own exposure");
 
-  orthofuse::RunArgs run_args;
+  orthofuse::ReplayRequest run_args;
   CLI::App* run_cmd = app.add_subcommand(
       "run", "map a flight end to end from video and GPS: SLAM, time sync, georeference, mosaic");
   run_cmd->add_option("input", run_args.input, "flight folder, photo folder, video or NPU dataset")->required();
@@ -127,7 +148,9 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--gps", run_args.gps, "GPS log to use (default: the input's own)");
   run_cmd->add_option("--gsd", run_args.gsd_m, "mosaic metres per pixel (default: from the keyframes)")
       ->check(CLI::PositiveNumber);
-  run_cmd->add_option("--max-frames", run_args.max_frames, "stop after this many frames");
+  run_cmd->add_option("--camera", run_args.camera, "camera profile name or YAML file (default: the input's own)");
+  run_cmd->add_option("--max-frames", run_args.max_frames, "stop after this many frames (>= 1; default: all)")
+      ->check(CLI::Range(int64_t{1}, std::numeric_limits<int64_t>::max()));
   run_cmd->add_flag("--deterministic", run_args.deterministic,
                     "local mapping inline: the same input gives the same keyframes (slower)");
   run_cmd->add_flag("--force", run_args.force, "write into a folder that is not empty");
@@ -142,6 +165,8 @@ int main(int argc, char** argv) {
   slam_cmd->add_option("--out", slam_args.out_dir, "where the trajectories and slam_eval.json go")->required();
   slam_cmd->add_flag("--reverse", slam_args.reverse, "play the frames backwards (frame lists only)");
   slam_cmd->add_flag("--deterministic", slam_args.deterministic, "local mapping inline (reproducible)");
+  std::string slam_camera;
+  slam_cmd->add_option("--camera", slam_camera, "camera profile name or YAML file (default: the input's own)");
 
   orthofuse::GpsSynthArgs synth_args;
   CLI::App* synth_cmd = app.add_subcommand(
@@ -166,7 +191,14 @@ int main(int argc, char** argv) {
   export_cmd->add_option("--xyz-format", export_args.xyz_format, "PNG or WEBP")
       ->check(CLI::IsMember({"PNG", "WEBP"}));
 
-  CLI11_PARSE(app, argc, argv);
+  // Every usage error (an unknown option, a value out of range, a missing --config file)
+  // exits with the documented "bad input" code, not CLI11's own numbers.
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? orthofuse::kExitOk : orthofuse::kExitBadInput;
+  }
   FLAGS_v = verbosity;
   FLAGS_minloglevel = verbosity > 0 ? google::GLOG_INFO : google::GLOG_WARNING;
 
@@ -178,7 +210,9 @@ int main(int argc, char** argv) {
     if (run_stride > 0) config.frames.stride = run_stride;
     if (map_bands > 0) config.blender.num_bands = map_bands;
     if (map_memory_mb > 0) config.blender.memory_budget_mb = map_memory_mb;
-    if (no_gain) config.blender.gain_compensation = false;
+    if (no_gain) config.blender.gain.enabled = false;
+    if (*map_cmd && !map_camera.empty()) config.camera.profile = map_camera;
+    if (*slam_cmd && !slam_camera.empty()) config.camera.profile = slam_camera;
     if (*info_cmd) return orthofuse::RunInfo(info, config);
     if (sim_reverse) sim.sets.push_back("flight.reverse=true");
     if (*sim_cmd) return orthofuse::RunSimulate(sim);

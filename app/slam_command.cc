@@ -1,6 +1,7 @@
 // `orthofuse slam`: the feature SLAM alone, scored against a reference trajectory.
 #include "app/slam_command.h"
 
+#include <cerrno>
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
 
@@ -11,12 +12,13 @@
 #include <fstream>
 #include <map>
 
-#include "app/input_summary.h"
-#include "app/plot.h"
-#include "core/frame_source.h"
-#include "core/npu_dataset.h"
-#include "core/slam_system.h"
-#include "core/trajectory_eval.h"
+#include "app/pipeline/input_summary.h"
+#include "app/eval/plot.h"
+#include "core/sources/frame_source.h"
+#include "core/sources/npu_dataset.h"
+#include "core/slam/slam_system.h"
+#include "app/eval/trajectory_eval.h"
+#include "core/base/io_error.h"
 
 namespace orthofuse {
 namespace {
@@ -56,7 +58,7 @@ void WritePosesCsv(const std::string& path, const std::vector<std::pair<int, Tim
                   q.x(), q.y(), q.z());
     out << FormatSeconds(p.t_ns) << buf;
   }
-  if (!out) throw InputError(path, "write failed");
+  if (!out) throw IoError(path, "write failed", errno);
 }
 
 }  // namespace

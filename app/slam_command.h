@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "app/app_config.h"
+#include "app/pipeline/app_config.h"
 
 namespace orthofuse {
 

@@ -34,14 +34,14 @@
 
 #include "blender/geotiff_io.h"
 #include "blender/orthorectifier.h"
-#include "blender/raster_eval.h"
+#include "app/eval/raster_eval.h"
 #include "blender/tile_grid.h"
 #include "blender/tiled_blender.h"
-#include "core/camera_io.h"
-#include "core/config.h"
-#include "core/frame_source.h"
-#include "core/input_error.h"
-#include "core/trajectory_eval.h"
+#include "core/geometry/camera_io.h"
+#include "core/base/config.h"
+#include "core/sources/frame_source.h"
+#include "core/base/input_error.h"
+#include "app/eval/trajectory_eval.h"
 
 namespace orthofuse {
 namespace {

@@ -29,12 +29,13 @@
 
 #include "blender/mosaic_session.h"
 #include "blender/tile_grid.h"
-#include "core/camera.h"
-#include "core/height_grid.h"
-#include "core/input_error.h"
-#include "core/rigid3.h"
-#include "gps_sync/geodesy.h"
-#include "render/procedural_ground.h"
+#include "core/geometry/camera.h"
+#include "core/geometry/flight_path.h"
+#include "core/geometry/height_grid.h"
+#include "core/base/input_error.h"
+#include "core/geometry/rigid3.h"
+#include "core/geometry/geodesy.h"
+#include "app/sim/procedural_ground.h"
 
 namespace orthofuse {
 namespace {
@@ -157,12 +158,20 @@ int Main(int argc, char** argv) {
   int64_t id = 0;
   double rss_now = 0, rss_peak = 0, worst_rss_after_warmup = 0;
   std::vector<double> step_ms;
+  // Stations on the project's lawnmower: lanes northwards, then southwards, eastwards apart.
+  LawnmowerPattern pattern;
+  pattern.start = Eigen::Vector2d(-args.width_m / 2 + footprint_x / 2, -args.height_m / 2 + footprint_y / 2);
+  pattern.heading_deg = 0;
+  pattern.lane_length_m = (per_line - 1) * step_along;
+  pattern.lane_spacing_m = step_across;
+  pattern.lanes = lines;
+  const std::vector<Eigen::Vector2d> corners = LawnmowerCorners(pattern);
   for (int line = 0; line < lines; ++line) {
-    const double east = -args.width_m / 2 + footprint_x / 2 + line * step_across;
     for (int k = 0; k < per_line; ++k) {
       if (args.max_keyframes > 0 && id >= args.max_keyframes) break;
-      const int j = line % 2 == 0 ? k : per_line - 1 - k;
-      const double north = -args.height_m / 2 + footprint_y / 2 + j * step_along;
+      const double f = per_line > 1 ? static_cast<double>(k) / (per_line - 1) : 0.0;
+      const Eigen::Vector2d station = corners[2 * line] + f * (corners[2 * line + 1] - corners[2 * line]);
+      const double east = station.x(), north = station.y();
       // Texture px of the top-left pixel: east + (u - cx)·gsd, north - (v - cy)·gsd.
       const int col0 = static_cast<int>(std::lround((east - camera.cx() * kGsdM) / kGsdM));
       const int row0 = static_cast<int>(std::lround((-north - camera.cy() * kGsdM) / kGsdM));

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "blender/gdal_env.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "tests/testing.h"
 
 namespace orthofuse {

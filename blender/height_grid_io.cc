@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {

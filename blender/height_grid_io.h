@@ -13,8 +13,8 @@
 #include <opencv2/core.hpp>
 
 #include "blender/geotiff_io.h"
-#include "core/height_grid.h"
-#include "gps_sync/geodesy.h"
+#include "core/geometry/height_grid.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 

@@ -5,7 +5,7 @@
 #include <ogr_spatialref.h>
 
 #include "blender/gdal_env.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "tests/testing.h"
 
 namespace orthofuse {

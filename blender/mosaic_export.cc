@@ -15,8 +15,8 @@
 #include <system_error>
 
 #include "blender/gdal_env.h"
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 namespace fs = std::filesystem;

@@ -13,8 +13,8 @@
 #include "blender/gdal_env.h"
 #include "blender/geotiff_io.h"
 #include "blender/tile_writer.h"
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 #include "tests/testing.h"
 
 namespace orthofuse {

@@ -9,7 +9,7 @@
 #include <limits>
 #include <stdexcept>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {
@@ -428,6 +428,17 @@ const Rigid3d* MosaicSession::KeyframePose(int64_t id) const {
 
 std::string MosaicSession::MemoryReport() const {
   return blender_->MemoryReport() + "; source images: " + sources_->stats().BriefReport();
+}
+
+void LoadMosaicSessionOptions(const ConfigNode& section, MosaicSession::Options* options) {
+  section.Get("num_bands", &options->num_bands);
+  section.Get("memory_budget_mb", &options->memory_budget_mb);
+  section.Get("gain_compensation", &options->gain.enabled);
+  section.Get("max_view_angle_deg", &options->ortho.max_view_angle_deg);
+  if (options->num_bands < 1 || options->num_bands > 8) section.Fail("num_bands", "must be in [1, 8], is " + std::to_string(options->num_bands));
+  if (options->memory_budget_mb < 1) section.Fail("memory_budget_mb", "must be >= 1 MiB, is " + std::to_string(options->memory_budget_mb));
+  const double angle = options->ortho.max_view_angle_deg;
+  if (!(angle > 0 && angle <= 85)) section.Fail("max_view_angle_deg", "must be in (0, 85] degrees");
 }
 
 }  // namespace orthofuse

@@ -58,10 +58,11 @@
 #include "blender/tile_store.h"
 #include "blender/tile_writer.h"
 #include "blender/tiled_blender.h"
-#include "core/camera.h"
-#include "core/height_grid.h"
-#include "core/rigid3.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/config.h"
+#include "core/geometry/camera.h"
+#include "core/geometry/height_grid.h"
+#include "core/geometry/rigid3.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 
@@ -271,5 +272,10 @@ class MosaicSession {
   size_t max_patch_bytes_ = 0;  // largest rectified patch so far (counted in the budget)
   MosaicSessionSummary summary_;
 };
+
+// Reads the `blender` YAML section into `options`: num_bands, memory_budget_mb,
+// gain_compensation (gain.enabled) and max_view_angle_deg (ortho.max_view_angle_deg);
+// absent keys keep their values; an out-of-range value throws InputError naming the key.
+void LoadMosaicSessionOptions(const ConfigNode& section, MosaicSession::Options* options);
 
 }  // namespace orthofuse

@@ -8,9 +8,9 @@
 #include <set>
 
 #include "blender/geotiff_io.h"
-#include "core/input_error.h"
-#include "render/ground_view.h"
-#include "render/procedural_ground.h"
+#include "core/base/input_error.h"
+#include "app/sim/ground_view.h"
+#include "app/sim/procedural_ground.h"
 #include "tests/testing.h"
 
 namespace orthofuse {

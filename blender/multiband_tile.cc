@@ -17,9 +17,9 @@
 #include <emmintrin.h>
 #endif
 
-#include "blender/collapsed_tile_pool.h"
-#include "blender/multiband_kernels.h"
-#include "blender/multiband_tile_pyr_up.h"
+#include "blender/internal/collapsed_tile_pool.h"
+#include "blender/internal/multiband_kernels.h"
+#include "blender/internal/multiband_tile_pyr_up.h"
 #include "blender/tile_store.h"
 
 namespace orthofuse {

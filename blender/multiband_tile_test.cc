@@ -11,8 +11,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "blender/collapsed_tile_pool.h"
-#include "blender/multiband_kernels.h"
+#include "blender/internal/collapsed_tile_pool.h"
+#include "blender/internal/multiband_kernels.h"
 #include "blender/tiled_blender.h"
 
 namespace orthofuse {

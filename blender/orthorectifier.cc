@@ -7,7 +7,7 @@
 #include <limits>
 #include <vector>
 
-#include "core/lattice.h"
+#include "core/geometry/lattice.h"
 
 namespace orthofuse {
 namespace {

@@ -6,11 +6,11 @@
 #include <string>
 #include <vector>
 
-#include "core/camera.h"
-#include "core/ground_plane.h"
-#include "core/height_grid.h"
-#include "core/rigid3.h"
-#include "gps_sync/geodesy.h"
+#include "core/geometry/camera.h"
+#include "core/geometry/ground_plane.h"
+#include "core/geometry/height_grid.h"
+#include "core/geometry/rigid3.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 

@@ -3,9 +3,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "blender/raster_eval_metrics.h"
-#include "render/ground_view.h"
-#include "render/procedural_ground.h"
+#include "app/eval/raster_eval_metrics.h"
+#include "app/sim/ground_view.h"
+#include "app/sim/procedural_ground.h"
 
 namespace orthofuse {
 namespace {

@@ -12,7 +12,7 @@
 #endif
 #include <opencv2/imgcodecs.hpp>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {

@@ -10,7 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "blender/tiled_blender.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {

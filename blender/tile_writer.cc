@@ -19,7 +19,7 @@
 
 #include "blender/gdal_env.h"
 #include "blender/geotiff_io.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace fs = std::filesystem;

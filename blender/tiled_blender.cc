@@ -13,7 +13,7 @@
 #include <Eigen/Dense>
 #include <glog/logging.h>
 
-#include "blender/collapsed_tile_pool.h"
+#include "blender/internal/collapsed_tile_pool.h"
 
 namespace orthofuse {
 namespace {

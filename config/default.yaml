@@ -37,10 +37,23 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
                            # least recently used spill to SESSION/spill and come back on demand
   gain_compensation: true  # match each keyframe's exposure to the mosaic already under it
   max_view_angle_deg: 50.0 # clip rays farther than this from the ground normal, degrees (0, 85]
-  max_keyframe_overlap: 0.8  # orthofuse run: a keyframe is left out of the mosaic (a redundant view,
-                             # counted) when more than this fraction of the ground under the
-                             # central half of its image is under the central half of blended
-                             # ones already, (0, 1]; 1 blends every keyframe
+
+pipeline:              # `orthofuse run`: when keyframes are blended, re-posed, left out
+  settle_keyframes: 5        # a keyframe is blended once local BA has not moved it for this many new
+                             # keyframes (the live view is this far behind the SLAM), >= 0
+  update_batch_keyframes: 10 # settled keyframes are re-posed, the ground refreshed, every this many, >= 1
+  repose_px: 3.0             # a new georeference re-poses every keyframe when it moves one this far, mosaic px, > 0
+  live_reblend_px: 3.0       # during the flight a keyframe moved this far is re-blended, mosaic px, > 0
+  final_reblend_px: 1.0      # the final pass re-blends every keyframe moved this far, mosaic px, > 0
+  max_keyframe_overlap: 0.8  # a keyframe is left out of the mosaic (a redundant view, counted) when
+                             # more than this fraction of the ground under the central window of its
+                             # image is under the central windows of blended ones already, (0, 1];
+                             # 1 blends every keyframe
+  central_window: 0.5        # the central window of the redundancy test, fraction of width and height, (0, 1]
+  coverage_cell_px: 4.0      # cell of the mosaic-coverage grid of that test, mosaic px, > 0
+  ground_cell_m: 10.0        # cell of the height grid from the georeferenced map points, m, > 0
+  ground_inlier_threshold_m: 2.0  # RANSAC inlier distance of the ground plane, m, > 0
+  keyframe_queue: 64         # keyframes waiting for the back end (a replay blocks the SLAM when full), >= 1
 
 sync:                  # `orthofuse run`: GPS-video time offset t_vg and the Sim3 to the Earth
   search_window_s: 10.0    # t_vg is searched over +- this around the centre (the median t_g - t_v of

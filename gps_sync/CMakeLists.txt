@@ -1,9 +1,10 @@
+# GPS fixes, their readers and writers, and the GPS-video time sync + georeference. Links
+# the SLAM only for BundleAdjustmentExtension (the GPS term in local BA).
 orthofuse_add_library(
   NAME orthofuse_gps_sync
   SRCS
     csv_gps_reader.cc
     exif_gps_reader.cc
-    geodesy.cc
     gps_alignment_extension.cc
     gps_fix.cc
     gps_log.cc
@@ -18,11 +19,11 @@ orthofuse_add_library(
     time_sync.cc
     time_sync_estimate.cc
   PUBLIC_LINK
-    orthofuse_core
-    GeographicLib::GeographicLib
+    orthofuse_slam
     Ceres::ceres
   PRIVATE_LINK
     PkgConfig::TINYXML2
+    nlohmann_json::nlohmann_json
 )
 
 orthofuse_add_test(NAME gps_sync/gps_reader_options SRCS gps_reader_options_test.cc
@@ -35,10 +36,9 @@ orthofuse_add_test(NAME gps_sync/gpx_reader SRCS gpx_reader_test.cc LINK orthofu
 orthofuse_add_test(NAME gps_sync/exif_gps_reader SRCS exif_gps_reader_test.cc
                    LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_log SRCS gps_log_test.cc LINK orthofuse_gps_sync)
-orthofuse_add_test(NAME gps_sync/geodesy SRCS geodesy_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/time_sync SRCS time_sync_test.cc time_sync_testing.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/time_sync_publish SRCS time_sync_publish_test.cc time_sync_testing.cc
-                   LINK orthofuse_gps_sync)
+                   LINK orthofuse_gps_sync nlohmann_json::nlohmann_json)
 orthofuse_add_test(NAME gps_sync/gps_track SRCS gps_track_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_extension_test.cc
                    LINK orthofuse_gps_sync)

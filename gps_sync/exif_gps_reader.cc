@@ -7,7 +7,7 @@
 #include <limits>
 #include <sstream>
 
-#include "core/image_metadata.h"
+#include "core/sources/image_metadata.h"
 #include "gps_sync/gps_reader_util.h"
 
 namespace orthofuse {

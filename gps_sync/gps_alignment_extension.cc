@@ -11,8 +11,8 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "core/median.h"
-#include "core/position_prior.h"
+#include "core/base/median.h"
+#include "core/slam/position_prior.h"
 
 namespace orthofuse {
 

@@ -6,9 +6,9 @@
 #include <map>
 #include <string>
 
-#include "core/bundle_adjuster.h"
-#include "core/sim3.h"
-#include "core/time.h"
+#include "core/slam/bundle_adjuster.h"
+#include "core/geometry/sim3.h"
+#include "core/base/time.h"
 #include "gps_sync/time_sync.h"
 
 namespace orthofuse {

@@ -8,7 +8,7 @@
 #include <map>
 #include <vector>
 
-#include "core/random.h"
+#include "core/base/random.h"
 
 namespace orthofuse {
 namespace {

@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "core/input_error.h"
-#include "core/time.h"
+#include "core/base/input_error.h"
+#include "core/base/time.h"
 
 namespace orthofuse {
 

@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "core/config.h"
+#include "core/base/config.h"
 #include "gps_sync/gps_fix.h"
 
 namespace orthofuse {

@@ -7,8 +7,8 @@
 #include <utility>
 #include <vector>
 
-#include "core/time.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/time.h"
+#include "core/geometry/geodesy.h"
 #include "gps_sync/gps_fix.h"
 
 namespace orthofuse {

@@ -4,7 +4,7 @@
 #include <cstdio>
 #include <fstream>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {

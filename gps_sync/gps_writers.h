@@ -3,7 +3,7 @@
 #include <string>
 #include <vector>
 
-#include "core/time.h"
+#include "core/base/time.h"
 #include "gps_sync/gps_fix.h"
 
 namespace orthofuse {

@@ -1,16 +1,18 @@
 #include "gps_sync/sync_json.h"
 
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <sstream>
 
 namespace orthofuse {
 namespace {
 
-std::string Bool(bool b) { return b ? "true" : "false"; }
+using Json = nlohmann::ordered_json;
+
+// A number, or null when not finite.
+Json Number(double v) { return std::isfinite(v) ? Json(v) : Json(); }
 
 // Yaw, pitch, roll (degrees) with R = Rz(yaw) Ry(pitch) Rx(roll).
 Eigen::Vector3d YawPitchRollDeg(const Eigen::Quaterniond& q) {
@@ -21,112 +23,69 @@ Eigen::Vector3d YawPitchRollDeg(const Eigen::Quaterniond& q) {
   return Eigen::Vector3d(yaw, pitch, roll) * (180.0 / M_PI);
 }
 
-std::string SimJson(const Sim3d& s, const std::string& indent) {
+Json SimJson(const Sim3d& s) {
   const Eigen::Quaterniond q = s.rotation.normalized();
   const Eigen::Vector3d ypr = YawPitchRollDeg(q);
-  std::ostringstream o;
-  o << "{\n"
-    << indent << "  \"scale\": " << JsonNumber(s.scale) << ",\n"
-    << indent << "  \"rotation_wxyz\": [" << JsonNumber(q.w()) << ", " << JsonNumber(q.x())
-    << ", " << JsonNumber(q.y()) << ", " << JsonNumber(q.z()) << "],\n"
-    << indent << "  \"yaw_pitch_roll_deg\": [" << JsonNumber(ypr[0]) << ", "
-    << JsonNumber(ypr[1]) << ", " << JsonNumber(ypr[2]) << "],\n"
-    << indent << "  \"translation_m\": [" << JsonNumber(s.translation[0]) << ", "
-    << JsonNumber(s.translation[1]) << ", " << JsonNumber(s.translation[2]) << "]\n"
-    << indent << "}";
-  return o.str();
+  Json o;
+  o["scale"] = Number(s.scale);
+  o["rotation_wxyz"] = {Number(q.w()), Number(q.x()), Number(q.y()), Number(q.z())};
+  o["yaw_pitch_roll_deg"] = {Number(ypr[0]), Number(ypr[1]), Number(ypr[2])};
+  o["translation_m"] = {Number(s.translation[0]), Number(s.translation[1]), Number(s.translation[2])};
+  return o;
 }
 
-// The fields every estimate has; `indent` before each line.
-std::string GeorefFields(const Georeference& g, const std::string& indent) {
-  std::ostringstream o;
-  o << indent << "\"valid\": " << Bool(g.valid) << ",\n"
-    << indent << "\"version\": " << g.version << ",\n"
-    << indent << "\"published\": " << Bool(g.published) << ",\n"
-    << indent << "\"status\": " << JsonString(g.status) << ",\n"
-    << indent << "\"t_vg_s\": " << JsonNumber(g.t_vg_s) << ",\n"
-    << indent << "\"t_vg_sigma_s\": "
-    << (g.t_vg_observable ? JsonNumber(g.t_vg_sigma_s) : std::string("null")) << ",\n"
-    << indent << "\"t_vg_observable\": " << Bool(g.t_vg_observable) << ",\n"
-    << indent << "\"t_vg_known\": " << Bool(g.t_vg_known) << ",\n"
-    << indent << "\"t_vg_vif\": " << JsonNumber(g.t_vg_vif) << ",\n"
-    << indent << "\"residual_rms_m\": " << JsonNumber(g.residual_rms_m) << ",\n"
-    << indent << "\"vertical\": " << JsonString(g.vertical) << ",\n"
-    << indent << "\"keyframes_used\": " << g.keyframes_used << ",\n"
-    << indent << "\"keyframes_total\": " << g.keyframes_total << ",\n"
-    << indent << "\"fixes_used\": " << g.fixes_used << ",\n"
-    << indent << "\"fixes_rejected\": " << g.fixes_rejected << ",\n"
-    << indent << "\"map_change_m\": " << JsonNumber(g.map_change_m) << ",\n"
-    << indent << "\"enu_from_local\": {";
-  bool first = true;
-  for (const auto& [map_id, sim] : g.enu_from_local) {
-    o << (first ? "\n" : ",\n") << indent << "  \"" << map_id << "\": " << SimJson(sim, indent + "  ");
-    first = false;
-  }
-  o << (first ? "}" : "\n" + indent + "}");
-  return o.str();
+// The fields every estimate has, added to `o`.
+void GeorefFields(const Georeference& g, Json* o) {
+  Json& j = *o;
+  j["valid"] = g.valid;
+  j["version"] = g.version;
+  j["published"] = g.published;
+  j["status"] = g.status;
+  j["t_vg_s"] = Number(g.t_vg_s);
+  j["t_vg_sigma_s"] = g.t_vg_observable ? Number(g.t_vg_sigma_s) : Json();
+  j["t_vg_observable"] = g.t_vg_observable;
+  j["t_vg_known"] = g.t_vg_known;
+  j["t_vg_vif"] = Number(g.t_vg_vif);
+  j["residual_rms_m"] = Number(g.residual_rms_m);
+  j["vertical"] = g.vertical;
+  j["keyframes_used"] = g.keyframes_used;
+  j["keyframes_total"] = g.keyframes_total;
+  j["fixes_used"] = g.fixes_used;
+  j["fixes_rejected"] = g.fixes_rejected;
+  j["map_change_m"] = Number(g.map_change_m);
+  Json maps = Json::object();
+  for (const auto& [map_id, sim] : g.enu_from_local) maps[std::to_string(map_id)] = SimJson(sim);
+  j["enu_from_local"] = std::move(maps);
 }
 
 }  // namespace
 
-std::string JsonString(const std::string& text) {
-  std::string out = "\"";
-  for (const char ch : text) {
-    const unsigned char c = static_cast<unsigned char>(ch);
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      case '\b': out += "\\b"; break;
-      case '\f': out += "\\f"; break;
-      default:
-        if (c < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-          out += buf;
-        } else {
-          out += ch;  // UTF-8 bytes pass through
-        }
-    }
-  }
-  return out + "\"";
-}
-
-std::string JsonNumber(double value) {
-  if (!std::isfinite(value)) return "null";
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.17g", value);
-  return buf;
-}
-
 std::string SyncJson(const TimeSync& sync) {
   const Georeference& g = sync.published();
   const Geodetic& origin = sync.enu_origin();
-  std::ostringstream o;
-  o << "{\n"
-    << "  \"format\": \"orthofuse-sync-1\",\n"
-    << "  \"convention\": \"t_g = t_v + t_vg; p_in_enu = scale * R * p_in_local + t\",\n"
-    << "  \"enu_origin\": {\"lat_deg\": " << JsonNumber(origin.lat_deg)
-    << ", \"lon_deg\": " << JsonNumber(origin.lon_deg) << ", \"alt_m\": "
-    << JsonNumber(origin.alt_m) << "},\n"
-    << "  \"search_center_s\": " << JsonNumber(sync.search_center_s()) << ",\n"
-    << "  \"search_window_s\": " << JsonNumber(sync.options().search_window_s) << ",\n"
-    << "  \"fixes_total\": " << sync.track().samples().size() << ",\n"
-    << "  \"outages\": [";
-  const auto outages = sync.track().Outages();
-  for (size_t i = 0; i < outages.size(); ++i) {
-    o << (i ? ", " : "") << "[" << FormatSeconds(outages[i].first) << ", "
-      << FormatSeconds(outages[i].second) << "]";
+  Json o;
+  o["format"] = "orthofuse-sync-1";
+  o["convention"] = "t_g = t_v + t_vg; p_in_enu = scale * R * p_in_local + t";
+  o["enu_origin"] = {{"lat_deg", Number(origin.lat_deg)},
+                     {"lon_deg", Number(origin.lon_deg)},
+                     {"alt_m", Number(origin.alt_m)}};
+  o["search_center_s"] = Number(sync.search_center_s());
+  o["search_window_s"] = Number(sync.options().search_window_s);
+  o["fixes_total"] = sync.track().samples().size();
+  Json outages = Json::array();
+  for (const auto& [begin, end] : sync.track().Outages()) {
+    outages.push_back({NsToSeconds(begin), NsToSeconds(end)});
   }
-  o << "],\n" << GeorefFields(g, "  ") << ",\n  \"history\": [";
-  const auto& history = sync.history();
-  for (size_t i = 0; i < history.size(); ++i) {
-    o << (i ? ",\n" : "\n") << "    {\n" << GeorefFields(history[i], "      ") << "\n    }";
+  o["outages"] = std::move(outages);
+  GeorefFields(g, &o);
+  Json history = Json::array();
+  for (const Georeference& h : sync.history()) {
+    Json e;
+    GeorefFields(h, &e);
+    history.push_back(std::move(e));
   }
-  o << (history.empty() ? "]\n" : "\n  ]\n") << "}\n";
-  return o.str();
+  o["history"] = std::move(history);
+  return o.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 }  // namespace orthofuse

@@ -11,13 +11,8 @@ namespace orthofuse {
 // quaternion (w, x, y, z) and yaw/pitch/roll in degrees (intrinsic Z-Y'-X'' of the rotation
 // ENU <- local: R = Rz(yaw) Ry(pitch) Rx(roll)), translation in ENU metres), residual RMS,
 // fixes used and rejected, heights used, the ENU origin, and the history of every
-// estimate. Hand-written JSON: numbers with 17 significant digits (null when not finite),
-// strings escaped. Pure function; thread-safe for a TimeSync not being modified.
+// estimate. Written by nlohmann-json (strings escaped, non-finite numbers null). Pure
+// function; thread-safe for a TimeSync not being modified.
 std::string SyncJson(const TimeSync& sync);
-
-// `text` as a JSON string literal, quotes included ("a\"b\n" -> "\"a\\\"b\\n\"").
-std::string JsonString(const std::string& text);
-// A JSON number with 17 significant digits, or null when not finite.
-std::string JsonNumber(double value);
 
 }  // namespace orthofuse

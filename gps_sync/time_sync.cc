@@ -14,7 +14,7 @@
 #include <memory>
 #include <stdexcept>
 
-#include "core/median.h"
+#include "core/base/median.h"
 
 namespace orthofuse {
 
@@ -124,8 +124,17 @@ TimeSyncOptions Checked(const TimeSyncOptions& options) {
 
 }  // namespace
 
+void LoadTimeSyncOptions(const ConfigNode& section, TimeSyncOptions* options) {
+  section.Get("search_window_s", &options->search_window_s);
+  section.Get("default_hacc_m", &options->default_hacc_m);
+  section.Get("default_vacc_m", &options->default_vacc_m);
+  section.Get("outlier_gate_m", &options->outlier_gate_m);
+  section.Get("nadir_sigma_deg", &options->nadir_sigma_deg);
+  section.Validate(*options);
+}
+
 TimeSync::TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyncOptions& options)
-    : options_(Checked(options)), enu_origin_(enu.origin()),
+    : options_(Checked(options)), enu_origin_(enu.origin()), fixes_(fixes),
       track_(fixes, enu, options_.TrackOptions()) {
   if (options_.known_t_vg_s) {
     center_ns_ = SecondsToNs(*options_.known_t_vg_s);
@@ -146,6 +155,14 @@ TimeSync::TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyn
   LOG(INFO) << "TimeSync: " << track_.samples().size() << " fixes, heights "
             << ToString(track_.vertical()) << ", t_vg search centre "
             << FormatSeconds(center_ns_) << " s +- " << options_.search_window_s << " s";
+}
+
+void TimeSync::AddFixes(const std::vector<GpsFix>& fixes) {
+  if (fixes.empty()) return;
+  fixes_.insert(fixes_.end(), fixes.begin(), fixes.end());
+  InputReport report;
+  SortAndDeduplicate(&fixes_, &report);
+  track_ = GpsTrack(fixes_, LocalEnu(enu_origin_), options_.TrackOptions());
 }
 
 void TimeSync::AddKeyframe(const SyncKeyframe& kf) {

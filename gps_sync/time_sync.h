@@ -8,9 +8,10 @@
 #include <string>
 #include <vector>
 
-#include "core/sim3.h"
-#include "core/time.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/config.h"
+#include "core/geometry/sim3.h"
+#include "core/base/time.h"
+#include "core/geometry/geodesy.h"
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/gps_track.h"
 
@@ -107,6 +108,10 @@ struct TimeSyncOptions {
   GpsTrackOptions TrackOptions() const;
 };
 
+// Reads the `sync` YAML section (search_window_s, default_hacc_m, default_vacc_m,
+// outlier_gate_m, nadir_sigma_deg; the other fields keep their values) and validates it.
+void LoadTimeSyncOptions(const ConfigNode& section, TimeSyncOptions* options);
+
 struct Georeference {
   bool valid = false;
   int64_t version = 0;  // increments at each publication (0: nothing published yet)
@@ -137,6 +142,11 @@ class TimeSync {
   // `fixes` on the GPS clock (a GpsLog's); `enu` the session's ENU frame. Throws
   // std::invalid_argument when the options fail Check.
   TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyncOptions& options);
+
+  // More fixes (a live telemetry stream): merged into the log in time order, the track
+  // rebuilt; the next estimate uses them. Fixes at a time already present are dropped.
+  void AddFixes(const std::vector<GpsFix>& fixes);
+  int64_t num_fixes() const { return static_cast<int64_t>(fixes_.size()); }
 
   // Keyframes are never removed: one the SLAM culls as redundant stays a sample of the
   // trajectory at its last pose (the map's curve is cut at gaps over max_keyframe_gap_s).
@@ -186,6 +196,7 @@ class TimeSync {
 
   TimeSyncOptions options_;
   Geodetic enu_origin_;
+  std::vector<GpsFix> fixes_;  // every fix, in time order (AddFixes rebuilds track_ from them)
   GpsTrack track_;
   TimestampNs center_ns_ = 0;
   std::map<int64_t, SyncKeyframe> keyframes_;

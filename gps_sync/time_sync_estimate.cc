@@ -17,7 +17,7 @@
 #include <memory>
 #include <stdexcept>
 
-#include "core/median.h"
+#include "core/base/median.h"
 
 namespace orthofuse {
 namespace {

@@ -4,6 +4,7 @@
 #include "gps_sync/time_sync.h"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -11,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "core/random.h"
+#include "core/base/random.h"
 #include "gps_sync/sync_json.h"
 #include "gps_sync/time_sync_testing.h"
 
@@ -282,23 +283,24 @@ TEST(SyncJson, WritesTheGeoreference) {
   TimeSync sync(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
   RunBatch(&sync, d);
   const std::string json = SyncJson(sync);
-  for (const char* key : {"\"t_vg_s\": 2.", "\"t_vg_sigma_s\": 0.0", "\"t_vg_observable\": true",
-                          "\"scale\": 5", "\"rotation_wxyz\"", "\"yaw_pitch_roll_deg\"",
-                          "\"translation_m\"", "\"residual_rms_m\"", "\"fixes_used\"",
-                          "\"fixes_rejected\"", "\"history\"", "\"enu_origin\""}) {
-    EXPECT_NE(json.find(key), std::string::npos) << key << "\n" << json;
+  const nlohmann::json j = nlohmann::json::parse(json);  // throws on malformed JSON
+  EXPECT_EQ(j.at("format"), "orthofuse-sync-1");
+  EXPECT_NEAR(j.at("t_vg_s").get<double>(), sync.published().t_vg_s, 1e-12);
+  EXPECT_NEAR(j.at("t_vg_s").get<double>(), 2.7, 0.05);
+  EXPECT_GT(j.at("t_vg_sigma_s").get<double>(), 0.0);
+  EXPECT_TRUE(j.at("t_vg_observable").get<bool>());
+  const auto& sim = j.at("enu_from_local").at("0");
+  EXPECT_NEAR(sim.at("scale").get<double>(), sync.published().enu_from_local.at(0).scale, 1e-9);
+  EXPECT_EQ(sim.at("rotation_wxyz").size(), 4u);
+  EXPECT_EQ(sim.at("yaw_pitch_roll_deg").size(), 3u);
+  EXPECT_EQ(sim.at("translation_m").size(), 3u);
+  for (const char* key : {"residual_rms_m", "fixes_used", "fixes_rejected", "enu_origin", "outages"}) {
+    EXPECT_TRUE(j.contains(key)) << key << "\n" << json;
   }
-  // Balanced braces and brackets.
-  int braces = 0, brackets = 0;
-  for (char c : json) {
-    braces += c == '{' ? 1 : c == '}' ? -1 : 0;
-    brackets += c == '[' ? 1 : c == ']' ? -1 : 0;
-  }
-  EXPECT_EQ(braces, 0);
-  EXPECT_EQ(brackets, 0);
-  EXPECT_EQ(JsonString("a\"b\\c\n\x01"), "\"a\\\"b\\\\c\\n\\u0001\"");
-  EXPECT_EQ(JsonNumber(std::nan("")), "null");
-  EXPECT_EQ(JsonNumber(0.1), "0.10000000000000001");
+  ASSERT_EQ(j.at("history").size(), sync.history().size());
+  EXPECT_EQ(j.at("history").back().at("version"), sync.history().back().version);
+  // Non-finite numbers are written as null, so every reader can parse the file.
+  EXPECT_FALSE(json.find("nan") != std::string::npos || json.find("inf") != std::string::npos);
 }
 
 }  // namespace

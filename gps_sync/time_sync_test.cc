@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "core/random.h"
+#include "core/base/random.h"
 #include "gps_sync/sync_json.h"
 #include "gps_sync/time_sync_testing.h"
 

@@ -5,39 +5,42 @@
 #include <cstdio>
 #include <limits>
 
-#include "core/random.h"
+#include "core/base/random.h"
+#include "core/geometry/flight_path.h"
 
 namespace orthofuse {
 namespace sync_testing {
 
 // ---- A simulated flight: truth trajectory in ENU as a function of the video clock. --------
 
+namespace {
+
+// The lawnmower of these tests as a ground track: lanes 460 m long from x = -30 m, so that
+// with turns of radius 30 m each straight runs 400 m from x = 0 to 400 m (arc length s = 30 m
+// is the flight's start).
+GroundTrack TestLawnmower(int legs) {
+  LawnmowerPattern p;
+  p.start = Eigen::Vector2d(-30.0, 0.0);
+  p.heading_deg = 90.0;
+  p.lane_length_m = 460.0;
+  p.lane_spacing_m = 60.0;
+  p.lanes = legs;
+  p.side = -1;  // later lanes to the north
+  return GroundTrack(LawnmowerCorners(p), 30.0);
+}
+
+}  // namespace
+
 Trajectory Lawnmower(int legs, double speed) {
-  return [legs, speed](double t) {
-    const double length = 400.0, radius = 30.0, arc = M_PI * radius;
-    double s = t * speed;
-    const double z = 100.0;
-    if (s < 0.0) return Eigen::Vector3d(s, 0.0, z);
-    for (int k = 0; k < legs; ++k) {
-      const bool east = k % 2 == 0;
-      const double y = 2.0 * radius * k;
-      if (s <= length) return Eigen::Vector3d(east ? s : length - s, y, z);
-      s -= length;
-      if (k == legs - 1) return Eigen::Vector3d(east ? length + s : -s, y, z);
-      if (s <= arc) {
-        const double phi = s / radius;
-        const double theta = east ? -M_PI / 2 + phi : -M_PI / 2 - phi;
-        return Eigen::Vector3d((east ? length : 0.0) + radius * std::cos(theta),
-                               y + radius + radius * std::sin(theta), z);
-      }
-      s -= arc;
-    }
-    return Eigen::Vector3d(0, 0, z);
+  const GroundTrack track = TestLawnmower(legs);
+  return [track, speed](double t) {
+    const Eigen::Vector2d xy = track.ExtrapolatedAt(30.0 + t * speed);
+    return Eigen::Vector3d(xy.x(), xy.y(), 100.0);
   };
 }
 
 double LawnmowerDuration(int legs, double speed) {
-  return (legs * 400.0 + (legs - 1) * M_PI * 30.0) / speed;
+  return (TestLawnmower(legs).length_m() - 60.0) / speed;
 }
 
 Trajectory Straight() {

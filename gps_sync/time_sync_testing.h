@@ -10,8 +10,8 @@
 
 #include <Eigen/Core>
 
-#include "core/sim3.h"
-#include "gps_sync/geodesy.h"
+#include "core/geometry/sim3.h"
+#include "core/geometry/geodesy.h"
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/time_sync.h"
 

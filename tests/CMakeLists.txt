@@ -5,5 +5,8 @@ endif()
 orthofuse_add_library(
   NAME orthofuse_testing
   SRCS testing.cc
-  PUBLIC_LINK orthofuse_core GTest::gtest
+  PUBLIC_LINK orthofuse_base ${OpenCV_LIBS} GTest::gtest
 )
+# The SLAM end to end on simulated flights, scored against their truth.
+orthofuse_add_test(NAME tests/slam_e2e SRCS slam_e2e_test.cc LINK orthofuse_slam orthofuse_sim orthofuse_eval
+                   TIMEOUT 600)

@@ -2,7 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/random.h"
+#include "core/base/random.h"
 
 #include <atomic>
 #include <cstdlib>

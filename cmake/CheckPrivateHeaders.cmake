@@ -1,0 +1,23 @@
+# Fails when a file outside a module includes one of that module's private headers
+# (`<module>/internal/...`). Run at build time by the check_private_headers target:
+#   cmake -DROOT=<source dir> -P cmake/CheckPrivateHeaders.cmake
+file(GLOB_RECURSE sources RELATIVE "${ROOT}" "${ROOT}/*.h" "${ROOT}/*.cc")
+set(violations "")
+foreach(file IN LISTS sources)
+  if(file MATCHES "^build")
+    continue()
+  endif()
+  file(STRINGS "${ROOT}/${file}" lines REGEX "#include \"[^\"]*/internal/")
+  foreach(line IN LISTS lines)
+    string(REGEX MATCH "\"([^\"]*)/internal/" _ "${line}")
+    set(module "${CMAKE_MATCH_1}")
+    string(FIND "${file}" "${module}/" at)
+    if(NOT at EQUAL 0)
+      list(APPEND violations "${file}: ${line} (private to ${module}/)")
+    endif()
+  endforeach()
+endforeach()
+if(violations)
+  list(JOIN violations "\n  " text)
+  message(FATAL_ERROR "private headers included from outside their module:\n  ${text}")
+endif()

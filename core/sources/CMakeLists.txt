@@ -1,0 +1,15 @@
+# Frame sources (video, frame folder, photo folder, NPU dataset) and image metadata (exiv2).
+orthofuse_add_library(
+  NAME orthofuse_sources
+  SRCS frame_folder_source.cc frame_source.cc frame_source_options.cc image_metadata.cc npu_dataset.cc
+       photo_folder_source.cc video_source.cc
+  PUBLIC_LINK orthofuse_geometry ${OpenCV_LIBS}
+  PRIVATE_LINK exiv2lib
+)
+orthofuse_add_test(NAME core/sources/frame_source_options SRCS frame_source_options_test.cc LINK orthofuse_sources)
+orthofuse_add_test(NAME core/sources/frame_folder_source SRCS frame_folder_source_test.cc LINK orthofuse_sources)
+orthofuse_add_test(NAME core/sources/video_source SRCS video_source_test.cc LINK orthofuse_sources)
+orthofuse_add_test(NAME core/sources/photo_folder_source SRCS photo_folder_source_test.cc
+                   LINK orthofuse_sources exiv2lib)
+orthofuse_add_test(NAME core/sources/npu_dataset SRCS npu_dataset_test.cc LINK orthofuse_sources)
+orthofuse_add_test(NAME core/sources/frame_source SRCS frame_source_test.cc LINK orthofuse_sources)
