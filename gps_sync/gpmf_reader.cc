@@ -9,7 +9,7 @@
 #include <cstring>
 #include <optional>
 
-#include "core/frame_source.h"
+#include "core/sources/frame_source.h"
 #include "gps_sync/gps_reader_util.h"
 
 namespace orthofuse {

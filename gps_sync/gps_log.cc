@@ -7,8 +7,8 @@
 
 #include "gps_sync/csv_gps_reader.h"
 #include "gps_sync/exif_gps_reader.h"
-#include "gps_sync/gpx_reader.h"
 #include "gps_sync/gps_reader_util.h"
+#include "gps_sync/gpx_reader.h"
 #include "gps_sync/nmea_reader.h"
 #include "gps_sync/srt_reader.h"
 #include "gps_sync/video_telemetry.h"

@@ -3,7 +3,7 @@
 #include <optional>
 #include <string>
 
-#include "core/video_container.h"  // ParseIsoDateTime
+#include "core/sources/video_container.h"  // ParseIsoDateTime
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/gps_reader_options.h"
 
