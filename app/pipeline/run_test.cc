@@ -121,7 +121,7 @@ TEST(Run, UsesTheTelemetryTrackInsideTheVideo) {
   });
   ASSERT_TRUE(result.pipeline.georeferenced) << result.pipeline.no_georeference_reason;
   ASSERT_GT(result.pipeline.keyframes_in_mosaic, 0);
-  EXPECT_NE(header.find("(srt-track)"), std::string::npos) << header;
+  EXPECT_NE(header.find(" fixes, srt-track), ENU origin"), std::string::npos) << header;
   EXPECT_NE(header.find("\n  video container: "), std::string::npos) << header;
   ASSERT_TRUE(fs::exists(session + "/mosaic.vrt"));
   const std::string sync = ReadAll(session + "/sync.json");
