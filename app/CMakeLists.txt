@@ -11,6 +11,7 @@ orthofuse_add_library(
     input_summary.cc
     map_command.cc
     plot.cc
+    render_command.cc
     run_command.cc
     session_files.cc
     sim_flight.cc
@@ -36,6 +37,11 @@ orthofuse_add_test(NAME app/footprint_coverage SRCS footprint_coverage_test.cc L
 orthofuse_add_test(NAME app/cli SRCS cli_test.cc LINK orthofuse_app)
 if(ORTHOFUSE_BUILD_TESTS)
   set_tests_properties(app/cli PROPERTIES ENVIRONMENT
+    "ORTHOFUSE_SOURCE_DIR=${PROJECT_SOURCE_DIR};ORTHOFUSE_BIN=$<TARGET_FILE:orthofuse>")
+endif()
+orthofuse_add_test(NAME app/render SRCS render_test.cc LINK orthofuse_app)
+if(ORTHOFUSE_BUILD_TESTS)
+  set_tests_properties(app/render PROPERTIES ENVIRONMENT
     "ORTHOFUSE_SOURCE_DIR=${PROJECT_SOURCE_DIR};ORTHOFUSE_BIN=$<TARGET_FILE:orthofuse>")
 endif()
 orthofuse_add_test(NAME app/simulate SRCS simulate_test.cc LINK orthofuse_app)

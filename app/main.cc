@@ -8,6 +8,7 @@
 #include "app/commands.h"
 #include "app/eval_command.h"
 #include "app/map_command.h"
+#include "app/render_command.h"
 #include "app/run_command.h"
 #include "app/slam_command.h"
 #include "app/gps_synth_command.h"
@@ -166,6 +167,38 @@ int main(int argc, char** argv) {
   export_cmd->add_option("--xyz-format", export_args.xyz_format, "PNG or WEBP")
       ->check(CLI::IsMember({"PNG", "WEBP"}));
 
+  orthofuse::RenderArgs render_args;
+  CLI::App* render_cmd = app.add_subcommand(
+      "render", "draw a session off screen (OSMesa, no display): a PNG of any box, a time-lapse MP4");
+  render_cmd->add_option("session", render_args.session_dir, "session folder")->required()->check(CLI::ExistingDirectory);
+  render_cmd->add_option("--out", render_args.out, "PNG to write");
+  render_cmd->add_option("--size", render_args.size, "WxH pixels (default: the box at the mosaic's GSD, <= 4096)");
+  render_cmd->add_option("--bbox", render_args.bbox, "x_min,y_min,x_max,y_max in the map CRS, metres");
+  render_cmd->add_option("--bbox-wgs84", render_args.bbox_wgs84, "lon_min,lat_min,lon_max,lat_max, degrees");
+  render_cmd->add_option("--overlays", render_args.overlays,
+                         "all, none, or track,gps,footprints,grid,scale,north,status");
+  render_cmd->add_option("--background", render_args.background, "B,G,R,A of the uncovered ground (A < 255: transparent)");
+  render_cmd->add_option("--timelapse", render_args.timelapse, "MP4 of the mosaic growing over the flight");
+  render_cmd->add_option("--timelapse-size", render_args.timelapse_size, "WxH of the time-lapse");
+  render_cmd->add_option("--every", render_args.keyframes_per_frame, "one time-lapse frame per N keyframes (default: from --duration)")
+      ->check(CLI::NonNegativeNumber);
+  render_cmd->add_option("--duration", render_args.duration_s, "seconds of growing mosaic in the time-lapse")
+      ->check(CLI::PositiveNumber);
+  render_cmd->add_option("--fps", render_args.fps, "time-lapse frames per second")->check(CLI::PositiveNumber);
+
+  orthofuse::ViewArgs view_args;
+  CLI::App* view_cmd = app.add_subcommand(
+      "view", "open a session in a window (drag pans, wheel zooms, F follows, R fits, S screenshot, Q quits)");
+  view_cmd->add_option("session", view_args.session_dir, "session folder")->required()->check(CLI::ExistingDirectory);
+  view_cmd->add_option("--size", view_args.size, "window WxH");
+  view_cmd->add_option("--overlays", view_args.overlays, "all, none, or track,gps,footprints,grid,scale,north,status");
+  view_cmd->add_option("--screenshot", view_args.screenshot, "save the window to this PNG after --frames frames and exit");
+  view_cmd->add_option("--frames", view_args.frames, "frames to draw before the screenshot (default 30)")
+      ->check(CLI::NonNegativeNumber);
+  view_cmd->add_flag("--follow", view_args.follow, "start following the drone");
+  view_cmd->add_option("--lod-bias", view_args.lod_bias, "tile level offset (< 0: finer tiles, more of them)")
+      ->check(CLI::Range(-8, 8));
+
   CLI11_PARSE(app, argc, argv);
   FLAGS_v = verbosity;
   FLAGS_minloglevel = verbosity > 0 ? google::GLOG_INFO : google::GLOG_WARNING;
@@ -188,6 +221,8 @@ int main(int argc, char** argv) {
     if (*run_cmd) return orthofuse::RunRun(run_args, config);
     if (*slam_cmd) return orthofuse::RunSlam(slam_args, config);
     if (*synth_cmd) return orthofuse::RunGpsSynth(synth_args);
+    if (*render_cmd) return orthofuse::RunRender(render_args);
+    if (*view_cmd) return orthofuse::RunView(view_args);
     if (*export_cmd) {
       if (export_args.xyz_min_zoom >= 0 && export_args.xyz_max_zoom < export_args.xyz_min_zoom) {
         export_args.xyz_max_zoom = export_args.xyz_min_zoom;

@@ -24,3 +24,4 @@ if(NOT TARGET GeographicLib::GeographicLib)
     INTERFACE_INCLUDE_DIRECTORIES "${GeographicLib_INCLUDE_DIRS}"
     INTERFACE_LINK_LIBRARIES "${GeographicLib_LIBRARIES}")
 endif()
+find_package(nlohmann_json 3 REQUIRED)

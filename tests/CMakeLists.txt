@@ -7,3 +7,8 @@ orthofuse_add_library(
   SRCS testing.cc
   PUBLIC_LINK orthofuse_core GTest::gtest
 )
+# scripts/nightly.sh on three flights, one broken (real runs: a few minutes on 2 cores).
+if(TARGET orthofuse)
+  add_test(NAME tests/nightly COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nightly_test.sh $<TARGET_FILE:orthofuse>)
+  set_tests_properties(tests/nightly PROPERTIES TIMEOUT 1200)
+endif()
