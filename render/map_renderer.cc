@@ -10,6 +10,16 @@
 #include "render/gl_programs.h"
 
 namespace orthofuse {
+namespace {
+
+// The tiles of `level` meeting the view. The box is shrunk by a thousandth of a pixel: a
+// view whose edge lies on a tile edge (up to rounding) does not take in the next tile.
+std::vector<TileId> VisibleTiles(const TileGrid& grid, int level, const MapView& view) {
+  const double e = 1e-3 * view.m_per_px;
+  return grid.TilesCovering(level, view.x_min_m() + e, view.y_min_m() + e, view.x_max_m() - e, view.y_max_m() - e);
+}
+
+}  // namespace
 
 bool MapRenderer::Options::Check(std::string* reason) const {
   if (max_uploads_per_frame < 1) return *reason = "max_uploads_per_frame must be >= 1", false;
@@ -82,7 +92,7 @@ RenderStats MapRenderer::CollectTiles(const MapView& view, int level, TileLoader
   RenderStats stats;
   stats.level = level;
   const TileGrid& grid = source_->grid();
-  std::vector<TileId> tiles = grid.TilesCovering(level, view.x_min_m(), view.y_min_m(), view.x_max_m(), view.y_max_m());
+  std::vector<TileId> tiles = VisibleTiles(grid, level, view);
   const Eigen::Vector2d centre(view.centre_x_m, view.centre_y_m);
   auto distance = [&](const TileId& t) {
     const TileBoundsM b = grid.TileBounds(t);
@@ -144,7 +154,7 @@ RenderStats MapRenderer::Draw(const MapView& view, TileLoader* loader,
   } else {
     const TileGrid& grid = source_->grid();
     const int64_t before = cache_->uploads();
-    for (const TileId& t : grid.TilesCovering(level, view.x_min_m(), view.y_min_m(), view.x_max_m(), view.y_max_m())) {
+    for (const TileId& t : VisibleTiles(grid, level, view)) {
       if (!source_->Exists(t)) continue;
       ++stats.tiles_visible;
       int64_t version = source_->Version(t);

@@ -113,6 +113,7 @@ TEST_F(MapRendererTest, MatchesGdalZoomedInOffGrid) {
   const double m_per_px = 0.06;
   const double x0 = session_.bounds.x_min_m + 23.437, y0 = session_.bounds.y_min_m + 17.291;
   o.bbox = TileBoundsM{x0, y0, x0 + 640 * m_per_px, y0 + 480 * m_per_px};
+  o.width_px = 640, o.height_px = 480;
   const cv::Mat render = RenderMapImage(scene_.get(), o);
   ASSERT_EQ(render.size(), cv::Size(640, 480));
   const cv::Mat ref = GdalResample(dir_ + "/mosaic.vrt", *o.bbox, 640, 480, "bilinear");
@@ -128,7 +129,20 @@ TEST_F(MapRendererTest, CoarseLevelsAreTheAverageOfTheMosaic) {
   const cv::Mat render = RenderMapImage(scene_.get(), o, &stats);
   EXPECT_EQ(stats.level, 3);
   const cv::Mat ref = GdalResample(dir_ + "/mosaic.vrt", session_.bounds, o.width_px, o.height_px, "average");
-  EXPECT_GE(cv::PSNR(render, ref), 40.0);
+  cv::Mat area;
+  cv::resize(session_.mosaic, area, render.size(), 0, 0, cv::INTER_AREA);
+  EXPECT_GE(cv::PSNR(render, area), 40.0);  // the 4 x 4 box average of the source
+  // GDAL's "average" weighs colours by alpha but gives partly covered pixels another
+  // alpha than the box average: compare the pixels fully covered in both.
+  std::vector<cv::Mat> rc, gc;
+  cv::split(render, rc);
+  cv::split(ref, gc);
+  const cv::Mat full = (rc[3] == 255) & (gc[3] == 255);
+  EXPECT_GT(cv::countNonZero(full), 0.8 * full.total());
+  cv::Mat r_full = cv::Mat::zeros(render.size(), render.type()), g_full = r_full.clone();
+  render.copyTo(r_full, full);
+  ref.copyTo(g_full, full);
+  EXPECT_GE(cv::PSNR(r_full, g_full), 40.0);
 }
 
 // A mask (the time-lapse) leaves the mosaic outside the union of its rings undrawn.

@@ -40,7 +40,7 @@ TEST(TileSourceTest, BaseTilesAreTheFilesAndCoarseTilesTheirAverage) {
   EXPECT_TRUE(source.Exists({5, 0, 0}));
   EXPECT_FALSE(source.Exists({0, 7, 12}));
   EXPECT_TRUE(source.Get({0, 7, 12}).empty());
-  EXPECT_TRUE(source.Get({1, 5, 6}).empty());  // no data under it
+  EXPECT_TRUE(source.Get({1, 3, 6}).empty());  // no data under it (level-0 columns 6, 7)
 }
 
 TEST(TileSourceTest, UpdateBumpsTheTileAndItsAncestorsAndRebuildsThem) {
