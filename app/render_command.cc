@@ -4,7 +4,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <glog/logging.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -97,7 +100,10 @@ static int RunRenderUnguarded(const RenderArgs& args) {
   if (!args.out.empty()) {
     RenderStats stats;
     const cv::Mat image = RenderMapImage(&scene, o, &stats);
+    const auto t0 = std::chrono::steady_clock::now();
     WritePng(args.out, image, o.renderer.background_bgra[3] >= 255);
+    VLOG(1) << "PNG written in " << std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()
+            << " ms";
     std::cout << "render: " << args.out << " (" << image.cols << "x" << image.rows << ", level " << stats.level << ", "
               << stats.tiles_exact << " tiles)\n";
   }

@@ -90,6 +90,13 @@ std::string GlfwWindow::Describe() const {
          reinterpret_cast<const char*>(gl_.GetString(GL_RENDERER));
 }
 
+void GlfwWindow::ScreenSize(int* w, int* h) const {
+  *w = *h = 0;
+  GLFWmonitor* monitor = glfwGetPrimaryMonitor();
+  const GLFWvidmode* mode = monitor != nullptr ? glfwGetVideoMode(monitor) : nullptr;
+  if (mode != nullptr) *w = mode->width, *h = mode->height;
+}
+
 bool GlfwWindow::Poll(WindowInput* input) {
   glfwPollEvents();
   *input = pending_;

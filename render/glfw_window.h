@@ -45,6 +45,9 @@ class GlfwWindow final : public GlContext {
   void Present() override;
   std::string Describe() const override;
 
+  // The primary monitor's size in pixels (the largest the window can become); 0 when unknown.
+  void ScreenSize(int* w, int* h) const;
+
   // Processes pending events without blocking; fills *input with what happened since the last
   // call. False once the user closed the window (or pressed Q / Escape).
   bool Poll(WindowInput* input);

@@ -3,11 +3,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
 #include "render/gl_programs.h"
+
+#include <glog/logging.h>
 
 namespace orthofuse {
 namespace {
@@ -38,18 +41,42 @@ MapRenderer::MapRenderer(const GlFunctions& gl, TileSource* source, const Option
     : gl_(gl), source_(source), options_(options) {
   std::string reason;
   if (!options.Check(&reason)) throw std::invalid_argument("MapRenderer: " + reason);
-  cache_ = std::make_unique<TileTextureCache>(gl_, options.texture_budget_bytes, source->grid().tile_px());
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t tile_bytes = size_t{4} * source->grid().tile_px() * source->grid().tile_px();
+  const size_t budget = options.texture_layers > 0
+                            ? std::min(options.texture_budget_bytes, std::max<size_t>(16, options.texture_layers) * tile_bytes)
+                            : options.texture_budget_bytes;
+  cache_ = std::make_unique<TileTextureCache>(gl_, budget, source->grid().tile_px());
+  const auto t1 = std::chrono::steady_clock::now();
   programs_ = std::make_unique<Programs>(gl_);
+  const auto t2 = std::chrono::steady_clock::now();
+  VLOG(1) << "MapRenderer: " << cache_->capacity() << " texture layers in "
+          << std::chrono::duration<double, std::milli>(t1 - t0).count() << " ms, programs in "
+          << std::chrono::duration<double, std::milli>(t2 - t1).count() << " ms";
 }
 
 MapRenderer::~MapRenderer() = default;
 
-int MapRenderer::LevelFor(const MapView& view) const {
-  const TileGrid& grid = source_->grid();
-  const int base = std::max(source_->base_level(), 0);
+int MapRenderer::LevelFor(const MapView& view) const { return LevelFor(*source_, view, options_.lod_bias); }
+
+int MapRenderer::LevelFor(const TileSource& source, const MapView& view, int lod_bias) {
+  const TileGrid& grid = source.grid();
+  const int base = std::max(source.base_level(), 0);
   int level = base;
   while (level < grid.options().max_level && grid.GsdM(level + 1) <= view.m_per_px * (1 + 1e-9)) ++level;
-  return std::clamp(level + options_.lod_bias, base, grid.options().max_level);
+  return std::clamp(level + lod_bias, base, grid.options().max_level);
+}
+
+int MapRenderer::TextureLayersFor(const TileSource& source, const MapView& view, int lod_bias) {
+  int n = 0;
+  for (const TileId& t : VisibleTiles(source.grid(), LevelFor(source, view, lod_bias), view)) n += source.Exists(t) ? 1 : 0;
+  return std::max(n, 16);
+}
+
+int MapRenderer::TextureLayersForWindow(int max_w_px, int max_h_px, int lod_bias) {
+  const double side_px = 128.0 * std::pow(2.0, lod_bias);
+  const double across = std::ceil(max_w_px / side_px) + 1, down = std::ceil(max_h_px / side_px) + 1;
+  return static_cast<int>(std::min(2.0 * across * down + 16, 65536.0));
 }
 
 MapRenderer::Instance MapRenderer::MakeInstance(const TileId& tile, const TileBoundsM& r, const MapView& view,

@@ -53,6 +53,10 @@ class MapRenderer {
   struct Options {
     cv::Scalar background_bgra{40, 40, 40, 255};  // clear colour, 8-bit BGRA (premultiplied)
     size_t texture_budget_bytes = size_t{512} << 20;  // GPU tile cache, bytes (>= 16 tiles)
+    // Layers of the GPU tile cache, allocated up front (llvmpipe: ~5 ms per layer on a busy
+    // machine); 0 = as many as texture_budget_bytes holds. Callers size it to what they
+    // draw: TextureLayersFor().
+    int texture_layers = 0;
     int max_uploads_per_frame = 48;  // window mode: tile uploads per frame, >= 1
     int lod_bias = 0;  // added to the chosen level (< 0: finer tiles, more of them), [-8, 8]
     bool Check(std::string* reason) const;
@@ -74,6 +78,13 @@ class MapRenderer {
 
   // The tile level Draw uses for `view`.
   int LevelFor(const MapView& view) const;
+  static int LevelFor(const TileSource& source, const MapView& view, int lod_bias);
+  // Texture layers worth allocating: off screen, the tiles with data in `view` (each drawn
+  // once); for a window of up to max_w × max_h pixels, twice the most tiles a view of it
+  // can show at `lod_bias` (each tile covers at least 128·2^lod_bias pixels a side), so the
+  // previous screenful stays resident while the next loads.
+  static int TextureLayersFor(const TileSource& source, const MapView& view, int lod_bias);
+  static int TextureLayersForWindow(int max_w_px, int max_h_px, int lod_bias);
   const TileTextureCache& cache() const { return *cache_; }
 
  private:

@@ -150,6 +150,7 @@ TEST_F(MapRendererTest, MaskShowsOnlyTheUnionOfTheRings) {
   auto ctx = MakeOffscreenContext(320, 256);
   MapRenderer::Options ro;
   ro.background_bgra = cv::Scalar::all(0);
+  ro.texture_layers = 64;
   MapRenderer renderer(ctx->gl(), &scene_->source(), ro);
   const MapView view = MapView::Box(session_.bounds, 320, 256);
   const TileBoundsM& b = session_.bounds;
@@ -170,7 +171,9 @@ TEST_F(MapRendererTest, MaskShowsOnlyTheUnionOfTheRings) {
 // come, a zoomed-in frame shows coarser tiles as placeholders until its own arrive.
 TEST_F(MapRendererTest, WindowModeUsesPlaceholdersAndNeverWaits) {
   auto ctx = MakeOffscreenContext(320, 256);
-  MapRenderer renderer(ctx->gl(), &scene_->source(), {});
+  MapRenderer::Options ro;
+  ro.texture_layers = 64;
+  MapRenderer renderer(ctx->gl(), &scene_->source(), ro);
   TileLoader loader(&scene_->source());
   const MapView fit = MapView::Box(session_.bounds, 320, 256);
   RenderStats first = renderer.Draw(fit, &loader, nullptr, OverlayGeometry());
@@ -197,6 +200,7 @@ TEST_F(MapRendererTest, LiveTileUpdateIsUploadedAndDrawn) {
   auto ctx = MakeOffscreenContext(256, 256);
   MapRenderer::Options ro;
   ro.background_bgra = cv::Scalar::all(0);
+  ro.texture_layers = 64;
   MapRenderer renderer(ctx->gl(), &scene_->source(), ro);
   const TileId tile{1, 19531 + 2, 201171 + 1};
   const MapView view = MapView::Box(TileGrid().TileBounds(tile), 256, 256);

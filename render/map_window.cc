@@ -70,7 +70,14 @@ std::string MapWindowSummary::BriefReport() const {
 MapWindowSummary RunMapWindow(MapScene* scene, const MapWindowOptions& options) {
   GlfwWindow window("orthofuse", std::max(64, options.width_px), std::max(64, options.height_px));
   LOG(INFO) << window.Describe();
-  MapRenderer renderer(window.gl(), &scene->source(), options.renderer);
+  MapRenderer::Options ro = options.renderer;
+  if (ro.texture_layers <= 0) {
+    int screen_w = 0, screen_h = 0;
+    window.ScreenSize(&screen_w, &screen_h);
+    ro.texture_layers = MapRenderer::TextureLayersForWindow(std::max(screen_w, window.width()),
+                                                           std::max(screen_h, window.height()), ro.lod_bias);
+  }
+  MapRenderer renderer(window.gl(), &scene->source(), ro);
   TileLoader loader(&scene->source());
   MapViewControl control(options.follow ? MapViewControl::Mode::kFollow : MapViewControl::Mode::kFit);
   MapWindowSummary summary;

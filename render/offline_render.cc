@@ -77,16 +77,26 @@ MapView OfflineView(MapScene* scene, const OfflineRenderOptions& o) {
 }
 
 cv::Mat RenderMapImage(MapScene* scene, const OfflineRenderOptions& options, RenderStats* stats) {
+  using Clock = std::chrono::steady_clock;
+  const auto ms = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+  const Clock::time_point t0 = Clock::now();
   const MapView view = OfflineView(scene, options);
   std::unique_ptr<GlContext> ctx = MakeOffscreenContext(view.width_px, view.height_px);
   VLOG(1) << ctx->Describe();
-  MapRenderer renderer(ctx->gl(), &scene->source(), options.renderer);
+  MapRenderer::Options ro = options.renderer;
+  if (ro.texture_layers <= 0) ro.texture_layers = MapRenderer::TextureLayersFor(scene->source(), view, ro.lod_bias);
+  MapRenderer renderer(ctx->gl(), &scene->source(), ro);
+  const Clock::time_point t1 = Clock::now();
   const double px_scale = std::max(1.0, std::min(view.width_px, view.height_px) / 800.0);
   const OverlayGeometry overlays = BuildOverlays(view, scene->content(), options.overlays, px_scale);
   const RenderStats s = renderer.Draw(view, nullptr, nullptr, overlays);
+  ctx->gl().Finish();
+  const Clock::time_point t2 = Clock::now();
   if (stats != nullptr) *stats = s;
   cv::Mat image = ctx->ReadPixels();
   ctx->Present();
+  VLOG(1) << "render " << view.width_px << "x" << view.height_px << ": context + programs " << ms(t0, t1)
+          << " ms, tiles + draw " << ms(t1, t2) << " ms, read back " << ms(t2, Clock::now()) << " ms";
   return image;
 }
 
@@ -112,7 +122,9 @@ TimelapseSummary RenderTimelapse(MapScene* scene, const std::string& out_path, c
   view_options.width_px = w, view_options.height_px = h;
   const MapView view = OfflineView(scene, view_options);
   std::unique_ptr<GlContext> ctx = MakeOffscreenContext(w, h);
-  MapRenderer renderer(ctx->gl(), &scene->source(), o.renderer);
+  MapRenderer::Options ro = o.renderer;
+  if (ro.texture_layers <= 0) ro.texture_layers = MapRenderer::TextureLayersFor(scene->source(), view, ro.lod_bias);
+  MapRenderer renderer(ctx->gl(), &scene->source(), ro);
 
   const std::string command = o.ffmpeg + " -y -loglevel error -f rawvideo -pix_fmt bgra -s " + std::to_string(w) + "x" +
                               std::to_string(h) + " -r " + std::to_string(o.fps) +
