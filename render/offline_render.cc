@@ -115,7 +115,9 @@ TimelapseSummary RenderTimelapse(MapScene* scene, const std::string& out_path, c
   if (reveal.empty()) throw InputError(out_path, "the session has no footprints.geojson and no keyframes.csv to grow the mosaic from");
   if (!(o.fps > 0) || !(o.duration_s > 0) || o.hold_s < 0) throw std::invalid_argument("timelapse: fps, duration_s must be > 0, hold_s >= 0");
   const int w = std::max(16, o.width_px) & ~1, h = std::max(16, o.height_px) & ~1;
-  const int orders = reveal.back().order + 1;
+  // Without footprints the last keyframes may reveal no tile of their own: they still count.
+  const int orders = std::max(reveal.back().order + 1,
+                              summary.from_footprints ? 0 : static_cast<int>(scene->content().track.size()));
   const int per_frame = o.keyframes_per_frame > 0 ? o.keyframes_per_frame
                                                   : std::max(1, static_cast<int>(std::ceil(orders / (o.duration_s * o.fps))));
   OfflineRenderOptions view_options;
@@ -158,8 +160,10 @@ TimelapseSummary RenderTimelapse(MapScene* scene, const std::string& out_path, c
       for (const SessionFootprint& f : all.footprints) if (f.order < limit) c.footprints.push_back(f);
       c.track.clear();
       for (size_t i = 0; i < all.track.size(); ++i) {
-        const bool shown = std::isfinite(t_now) ? all.track[i].t_s <= t_now + 1e-6
-                                                : static_cast<int>(i * orders / all.track.size()) < limit;
+        // Up to the last keyframe revealed; the whole track once the map is finished.
+        const bool by_index = k > steps || !std::isfinite(t_now);
+        const bool shown = by_index ? static_cast<int>(i * orders / all.track.size()) < limit
+                                    : all.track[i].t_s <= t_now + 1e-6;
         if (shown) c.track.push_back(all.track[i]);
       }
       if (k <= steps) c.gps.clear();  // the GPS fixes appear with the finished map
