@@ -193,7 +193,7 @@ int main(int argc, char** argv) {
   view_cmd->add_option("--size", view_args.size, "window WxH");
   view_cmd->add_option("--overlays", view_args.overlays, "all, none, or track,gps,footprints,grid,scale,north,status");
   view_cmd->add_option("--screenshot", view_args.screenshot, "save the window to this PNG after --frames frames and exit");
-  view_cmd->add_option("--frames", view_args.frames, "frames to draw before the screenshot (default 30)")
+  view_cmd->add_option("--frames", view_args.frames, "once every tile is drawn, frames to draw before the screenshot and exit (default 30)")
       ->check(CLI::NonNegativeNumber);
   view_cmd->add_flag("--follow", view_args.follow, "start following the drone");
   view_cmd->add_option("--lod-bias", view_args.lod_bias, "tile level offset (< 0: finer tiles, more of them)")

@@ -62,8 +62,11 @@ void MapViewControl::Apply(const WindowInput& in, MapScene* scene, int w, int h)
 
 std::string MapWindowSummary::BriefReport() const {
   char buf[256];
-  std::snprintf(buf, sizeof(buf), "%lld frames, %.1f fps mean, p95 frame %.1f ms, up to %d tiles on screen",
-                static_cast<long long>(frames), mean_fps, p95_frame_ms, max_tiles_visible);
+  std::snprintf(buf, sizeof(buf),
+                "%lld frames, %.1f fps mean; every tile drawn after %.1f s, then %lld frames at %.1f fps, p95 frame "
+                "%.1f ms; up to %d tiles on screen",
+                static_cast<long long>(frames), mean_fps, settled_after_s, static_cast<long long>(settled_frames),
+                settled_fps, p95_frame_ms, max_tiles_visible);
   return buf;
 }
 
@@ -87,6 +90,8 @@ MapWindowSummary RunMapWindow(MapScene* scene, const MapWindowOptions& options) 
   double shown_m_per_px = 0;
   const Clock::time_point start = Clock::now();
   int screenshots = 0;
+  int64_t settled_from = -1;     // first frame with every tile drawn at its own level
+  Clock::time_point settled_at;
   WindowInput input;
   while (window.Poll(&input)) {
     const Clock::time_point t0 = Clock::now();
@@ -108,8 +113,10 @@ MapWindowSummary RunMapWindow(MapScene* scene, const MapWindowOptions& options) 
     summary.max_tiles_visible = std::max(summary.max_tiles_visible, stats.tiles_visible);
     ++summary.frames;
     const bool settled = stats.missing == 0 && stats.placeholders == 0 && loader.Pending() == 0;
-    const bool automated_end = options.frames > 0 && summary.frames >= options.frames &&
-                               (settled || summary.frames >= options.frames + 2000);
+    if (settled && settled_from < 0) settled_from = summary.frames - 1, settled_at = t0;
+    const int64_t settled_frames = settled_from < 0 ? 0 : summary.frames - settled_from;
+    const bool automated_end = options.frames > 0 &&
+                               (settled_frames >= options.frames || Clock::now() - start > std::chrono::seconds(300));
     std::string shot;
     if (std::count(input.keys.begin(), input.keys.end(), 'S') > 0) {
       shot = options.screenshot_dir + "/orthofuse-" + std::to_string(++screenshots) + ".png";
@@ -123,13 +130,17 @@ MapWindowSummary RunMapWindow(MapScene* scene, const MapWindowOptions& options) 
     }
     window.Present();
     const Clock::time_point t1 = Clock::now();
-    frame_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    if (settled_from >= 0) frame_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     recent.push_back(t1);
     while (!recent.empty() && t1 - recent.front() > std::chrono::seconds(1)) recent.pop_front();
     if (automated_end) break;
   }
   const double wall_s = std::chrono::duration<double>(Clock::now() - start).count();
   summary.mean_fps = wall_s > 0 ? summary.frames / wall_s : 0;
+  const double settled_s = std::chrono::duration<double>(Clock::now() - settled_at).count();
+  summary.settled_frames = settled_from < 0 ? 0 : summary.frames - settled_from;
+  summary.settled_fps = settled_from >= 0 && settled_s > 0 ? summary.settled_frames / settled_s : 0;
+  summary.settled_after_s = settled_from < 0 ? -1 : std::chrono::duration<double>(settled_at - start).count();
   summary.p95_frame_ms = Percentile(frame_ms, 0.95);
   return summary;
 }

@@ -46,9 +46,9 @@ struct MapWindowOptions {
   int width_px = 1280, height_px = 800;  // window size, screen coordinates, >= 64
   OverlayFlags overlays;                 // overlays drawn
   bool follow = false;                   // start following the drone (else fit the session)
-  // Automation (tests, docs): after `frames` frames, once no tile is missing or stood in
-  // for (at most 2000 frames more), save the window to screenshot_path and close. 0 = run
-  // until the user closes the window.
+  // Automation (tests, docs, benchmarks): once every tile in view is drawn at its own level
+  // (nothing missing or stood in for), draw `frames` frames more, save the window to
+  // screenshot_path and close (after 300 s at most). 0 = run until the user closes it.
   int frames = 0;
   std::string screenshot_path;
   std::string screenshot_dir = ".";       // where S saves orthofuse-<n>.png
@@ -57,8 +57,11 @@ struct MapWindowOptions {
 
 struct MapWindowSummary {
   int64_t frames = 0;        // frames drawn
-  double mean_fps = 0;       // frames / wall time
-  double p95_frame_ms = 0;   // 95th percentile of the frame time (draw + present)
+  double mean_fps = 0;       // frames / wall time (tile loading included)
+  double settled_after_s = -1;  // when every tile in view was first drawn (-1: never)
+  int64_t settled_frames = 0;   // frames from then on
+  double settled_fps = 0;       // their rate
+  double p95_frame_ms = 0;   // 95th percentile of their frame time (input + draw + present)
   int max_tiles_visible = 0; // most tiles of the drawn level in one frame
   std::string screenshot;    // path saved last ("" = none)
   std::string BriefReport() const;

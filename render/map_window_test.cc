@@ -46,7 +46,8 @@ TEST_F(MapWindowTest, ScreenshotShowsTheMosaicWhereTheOffscreenRendererDrawsIt) 
   o.screenshot_path = dir_ + "/window.png";
   const MapWindowSummary s = RunMapWindow(scene_.get(), o);
   ASSERT_EQ(s.screenshot, o.screenshot_path) << s.BriefReport();
-  EXPECT_GE(s.frames, 3);
+  EXPECT_GE(s.settled_frames, 3);
+  EXPECT_GE(s.settled_after_s, 0.0);
   const cv::Mat shot = cv::imread(o.screenshot_path, cv::IMREAD_COLOR);
   ASSERT_EQ(shot.size(), cv::Size(640, 480));
 
