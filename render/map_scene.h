@@ -37,7 +37,7 @@ class MapScene {
   MapScene(const std::string& session_dir, int level, int epsg, const TileSource::Options& tiles = {});
 
   // Live feed, any thread. A tile (grid level, col, row) was written: its image (BGRA or
-  // BGR; empty = re-read its file). Copies nothing but the Mat header (tiles are read-only).
+  // BGR; empty = re-read its file). Copies nothing but the Mat header here (Drain premultiplies a copy).
   void OnTile(const TileId& tile, const cv::Mat& bgra);
   // A tile was (re)written to the session folder: it is re-read from its file when next
   // drawn (the pipeline's TileEvent, or a SessionWatcher that saw its mtime change).

@@ -24,22 +24,32 @@ struct TestSession {
   int epsg = 32632;
   TileId first;            // south-west tile
   int cols = 0, rows = 0;  // tiles written: first.col .. +cols-1, first.row .. +rows-1
-  cv::Mat mosaic;          // the whole BGRA image the tiles were cut from (row 0 north)
+  cv::Mat mosaic;          // the whole image as drawn (premultiplied BGRA, row 0 north)
+  cv::Mat written;         // what the tiles were cut from (colour under alpha 0 too)
   TileBoundsM bounds;      // its extent, map metres
 };
 
-// A colourful BGRA mosaic (seeded): blurred noise in three channels, edges and disks; the
-// pixels with `hole` set are uncovered (0,0,0,0).
-inline cv::Mat ColourMosaic(int width, int height, uint64_t seed, bool with_holes) {
+// A colourful BGRA mosaic (seeded): blurred noise in three channels, edges and disks; with
+// holes (alpha 0) where `with_holes`. As the blender does, the colour goes on under the
+// holes (multiband blending spreads it past the coverage): *drawn gets what the renderer
+// must show, premultiplied, the holes (0,0,0,0).
+inline cv::Mat ColourMosaic(int width, int height, uint64_t seed, bool with_holes, cv::Mat* drawn) {
   std::vector<cv::Mat> ch;
   for (int c = 0; c < 3; ++c) ch.push_back(SyntheticImage(width, height, seed + 17 * c));
   cv::Mat bgr, bgra;
   cv::merge(ch, bgr);
   cv::cvtColor(bgr, bgra, cv::COLOR_BGR2BGRA);
+  cv::Mat holes(height, width, CV_8U, cv::Scalar(0));
   if (with_holes) {
-    cv::circle(bgra, {width / 5, height / 3}, height / 6, cv::Scalar::all(0), cv::FILLED);
-    bgra(cv::Rect(width - width / 6, 0, width / 6, height / 4)).setTo(cv::Scalar::all(0));
+    cv::circle(holes, {width / 5, height / 3}, height / 6, cv::Scalar(255), cv::FILLED);
+    holes(cv::Rect(width - width / 6, 0, width / 6, height / 4)).setTo(255);
   }
+  *drawn = bgra.clone();
+  drawn->setTo(cv::Scalar::all(0), holes);
+  std::vector<cv::Mat> c4;
+  cv::split(bgra, c4);
+  c4[3].setTo(0, holes);
+  cv::merge(c4, bgra);
   return bgra;
 }
 
@@ -54,13 +64,13 @@ inline TestSession MakeTestSession(const std::string& dir, int level, TileId fir
   s.cols = cols, s.rows = rows;
   const TileGrid grid;
   const int px = grid.tile_px();
-  s.mosaic = ColourMosaic(cols * px, rows * px, seed, with_holes);
+  s.written = ColourMosaic(cols * px, rows * px, seed, with_holes, &s.mosaic);
   TileWriter writer(dir, s.epsg, grid);
   for (int c = 0; c < cols; ++c) {
     for (int r = 0; r < rows; ++r) {
       const TileId t{level, first.col + c, first.row + r};
       // Grid rows run north; the image's row 0 is the north edge.
-      writer.WriteTile(t, s.mosaic(cv::Rect(c * px, (rows - 1 - r) * px, px, px)).clone());
+      writer.WriteTile(t, s.written(cv::Rect(c * px, (rows - 1 - r) * px, px, px)).clone());
     }
   }
   writer.UpdateVrt();

@@ -10,6 +10,19 @@
 
 namespace orthofuse {
 
+// Colour × alpha in place (CV_8UC4). The blender's tiles carry colour under alpha 0 (its
+// multiband pyramid spreads it past the coverage), which premultiplied blending would add.
+static void Premultiply(cv::Mat* bgra) {
+  for (int r = 0; r < bgra->rows; ++r) {
+    cv::Vec4b* p = bgra->ptr<cv::Vec4b>(r);
+    for (int c = 0; c < bgra->cols; ++c) {
+      const int a = p[c][3];
+      if (a == 255) continue;
+      for (int k = 0; k < 3; ++k) p[c][k] = static_cast<uchar>((p[c][k] * a + 127) / 255);
+    }
+  }
+}
+
 // Coarsest level a tile's ancestors are tracked to (the grid's own limit).
 static int TopLevel(const TileGrid& grid) { return grid.options().max_level; }
 
@@ -85,6 +98,7 @@ cv::Mat TileSource::ReadBase(const TileId& tile) const {
     RasterGrid grid;
     cv::Mat image = ReadGeoRaster(path, &grid);
     if (image.type() == CV_8UC3) cv::cvtColor(image, image, cv::COLOR_BGR2BGRA);
+    Premultiply(&image);
     const int px = grid_.tile_px();
     if (image.cols != px || image.rows != px) cv::resize(image, image, cv::Size(px, px), 0, 0, cv::INTER_AREA);
     return image;
@@ -139,8 +153,13 @@ void TileSource::Update(const TileId& tile, const cv::Mat& bgra) {
   MarkExists(tile);
   for (TileId t = tile; t.level <= TopLevel(grid_); t = Parent(t)) ++versions_[t];
   if (!bgra.empty()) {
-    cv::Mat image = bgra;
-    if (image.type() == CV_8UC3) cv::cvtColor(image, image, cv::COLOR_BGR2BGRA);
+    cv::Mat image;
+    if (bgra.type() == CV_8UC3) {
+      cv::cvtColor(bgra, image, cv::COLOR_BGR2BGRA);
+    } else {
+      image = bgra.clone();  // the caller's tile stays as it is
+      Premultiply(&image);
+    }
     Put(tile, image, VersionLocked(tile));
   }
 }

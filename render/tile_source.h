@@ -4,8 +4,9 @@
 // from the session's GeoTIFFs, or handed over by the live pipeline) and every coarser level
 // above it, built on demand by 2×2 averaging of the four children (so a view of the whole
 // 3 km session reads 256-px tiles, never 14 000 of them per frame). Tile images are BGRA
-// with colour premultiplied by alpha (the session's tiles are: uncovered pixels are
-// (0,0,0,0)), so averaging and GL blending of partly covered tiles are exact.
+// with colour premultiplied by alpha (made so as they are read or pushed: the blender's
+// tiles carry colour under alpha 0), so averaging and GL blending of partly covered tiles
+// are exact.
 // Images are kept under a byte budget, least recently used out first; a version per tile
 // (bumped by Update() on the tile and all its ancestors) tells stale copies apart.
 //
