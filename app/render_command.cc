@@ -16,8 +16,8 @@
 #include <stdexcept>
 #include <vector>
 
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 #include "render/map_scene.h"
 #include "render/map_window.h"
 #include "render/offline_render.h"

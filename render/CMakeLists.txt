@@ -1,5 +1,6 @@
-# One GL scene and two back ends (GLFW window, OSMesa off-screen): the map renderer of
-# `orthofuse render` / `view`, and the simulator's CPU ray caster (moving to app/sim).
+# The GL renderer: one scene, two back ends (GLFW window, OSMesa off-screen): the map
+# renderer of `orthofuse render` / `view`, and the off-screen context check that
+# `orthofuse info --system` reports. Depends on nothing of app/.
 orthofuse_add_library(
   NAME orthofuse_render
   SRCS
@@ -11,6 +12,7 @@ orthofuse_add_library(
     map_renderer.cc
     map_scene.cc
     map_window.cc
+    offline_render.cc
     osmesa_context.cc
     overlay_geometry.cc
     session_data.cc
@@ -18,22 +20,16 @@ orthofuse_add_library(
     tile_loader.cc
     tile_source.cc
     tile_texture_cache.cc
-    offline_render.cc
-    ground_view.cc
-    height_field.cc
-    procedural_ground.cc
   PUBLIC_LINK
     orthofuse_blender
+  # session_data reads the session's GPS log (gps_sync's readers).
   PRIVATE_LINK
+    orthofuse_gps_sync
     PkgConfig::OSMESA
     glfw
     nlohmann_json::nlohmann_json
 )
-
-orthofuse_add_test(NAME render/procedural_ground SRCS procedural_ground_test.cc LINK orthofuse_render)
 orthofuse_add_test(NAME render/gl_backends SRCS gl_backends_test.cc LINK orthofuse_render)
-orthofuse_add_test(NAME render/ground_view SRCS ground_view_test.cc LINK orthofuse_render)
-orthofuse_add_test(NAME render/height_field SRCS height_field_test.cc LINK orthofuse_render)
 # The map renderer: fidelity against GDAL's resample of mosaic.vrt (off screen, no display),
 # tile caches, overlays, time-lapse.
 orthofuse_add_test(NAME render/map_renderer SRCS map_renderer_test.cc LINK orthofuse_render GDAL::GDAL)

@@ -69,6 +69,7 @@ bool MapScene::Drain() {
   if (p.has_files) {
     content_.epsg = p.epsg;
     content_.track = std::move(p.files.keyframes);
+    track_index_.clear();
     content_.gps = std::move(p.files.gps_fixes);
     content_.footprints = std::move(p.files.footprints);
     content_.status = p.files.status;
@@ -78,8 +79,19 @@ bool MapScene::Drain() {
     if (tile.level == source_->base_level()) Grow(source_->grid().TileBounds(tile));
   }
   for (auto& [footprint, centre] : p.keyframes) {
+    // A keyframe blended again (a re-blend after a loop closure or a new georeference): its
+    // footprint moves to the end (the latest blended) and its track point is corrected.
+    const auto known = track_index_.find(footprint.id);
+    if (known != track_index_.end()) {
+      auto& fps = content_.footprints;
+      fps.erase(std::remove_if(fps.begin(), fps.end(), [&](const SessionFootprint& f) { return f.id == footprint.id; }),
+                fps.end());
+      if (known->second < content_.track.size()) content_.track[known->second] = centre;
+    } else {
+      track_index_[footprint.id] = content_.track.size();
+      content_.track.push_back(centre);
+    }
     if (footprint.ring_m.size() >= 3) content_.footprints.push_back(std::move(footprint));
-    content_.track.push_back(centre);
   }
   if (p.has_status) content_.status = p.status;
   return !p.tiles.empty() || !p.keyframes.empty() || p.has_status || p.has_files;

@@ -16,6 +16,7 @@
 // Thread-safety: OnTile / OnKeyframe / OnStatus from any thread; everything else on the
 // render thread.
 
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -42,7 +43,8 @@ class MapScene {
   // A tile was (re)written to the session folder: it is re-read from its file when next
   // drawn (the pipeline's TileEvent, or a SessionWatcher that saw its mtime change).
   void OnTileWritten(const TileId& tile) { OnTile(tile, cv::Mat()); }
-  // A keyframe was blended: its footprint (map CRS metres) and camera centre.
+  // A keyframe was blended: its footprint (map CRS metres) and camera centre. The same
+  // footprint id again (a re-blend) replaces its footprint and track point.
   void OnKeyframe(const SessionFootprint& footprint, const TrackPoint& centre);
   // The pipeline's figures for the status line.
   void OnStatus(const SessionStatus& status);
@@ -77,6 +79,7 @@ class MapScene {
   OverlayContent content_;
   TileBoundsM bounds_;
   bool has_bounds_ = false;
+  std::map<int64_t, size_t> track_index_;  // footprint id -> its point in content_.track (live feed)
   std::mutex mutex_;  // guards pending_
   Pending pending_;
 };

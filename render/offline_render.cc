@@ -10,7 +10,7 @@
 #include <limits>
 #include <stdexcept>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "render/gl_context.h"
 
 namespace orthofuse {

@@ -7,7 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "gps_sync/geodesy.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 namespace {
@@ -224,8 +224,9 @@ std::string StatusText(const SessionStatus& st) {
   auto sep = [&o] { if (o.tellp() > 0) o << " | "; };
   if (st.frames >= 0) {
     o << "frames " << st.frames;
-    if (st.frames_dropped >= 0) o << " (" << st.frames_dropped << " dropped)";
+    if (st.frames_lost > 0) o << " (" << st.frames_lost << " lost)";
   }
+  if (!st.tracking.empty()) sep(), o << st.tracking;
   if (st.keyframes >= 0) sep(), o << "keyframes " << st.keyframes;
   if (std::isfinite(st.fps)) sep(), o << Format("%.1f fps", st.fps);
   if (std::isfinite(st.t_vg_s)) {
@@ -235,7 +236,6 @@ std::string StatusText(const SessionStatus& st) {
     o << " s";
   }
   if (!st.georef.empty()) sep(), o << "georef " << st.georef;
-  if (std::isfinite(st.memory_mb)) sep(), o << Format("%.0f MB", st.memory_mb);
   return o.str();
 }
 

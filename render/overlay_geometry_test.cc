@@ -3,14 +3,16 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "render/test_session.h"
 
 namespace orthofuse {
 namespace {
 
+namespace fs = std::filesystem;
 using testing::MakeTempDir;
 
 TEST(OverlayTest, NiceStepIsOneTwoOrFiveTimesAPowerOfTen) {
@@ -38,10 +40,10 @@ TEST(OverlayTest, FlagsParseAndRejectUnknownWords) {
 
 TEST(OverlayTest, StatusTextHasTheFiguresTheSessionGives) {
   SessionStatus s;
-  s.frames = 406, s.frames_dropped = 2, s.keyframes = 398, s.t_vg_s = 1.50012, s.t_vg_sigma_s = 0.0021;
-  s.georef = "published", s.memory_mb = 812.4, s.fps = 11.43;
-  EXPECT_EQ(StatusText(s), "frames 406 (2 dropped) | keyframes 398 | 11.4 fps | t_vg 1.5001 +/- 0.0021 s | "
-                           "georef published | 812 MB");
+  s.frames = 406, s.frames_lost = 2, s.tracking = "tracking", s.keyframes = 398, s.t_vg_s = 1.50012;
+  s.t_vg_sigma_s = 0.0021, s.georef = "published", s.fps = 11.43;
+  EXPECT_EQ(StatusText(s), "frames 406 (2 lost) | tracking | keyframes 398 | 11.4 fps | t_vg 1.5001 +/- 0.0021 s | "
+                           "georef published");
   EXPECT_EQ(StatusText(SessionStatus()), "");
 }
 
@@ -85,8 +87,12 @@ TEST(SessionDataTest, ReadsKeyframesFootprintsStatsAndSync) {
   const Eigen::Vector2d a(500000.0, 5150010.0), b(500020.0, 5150030.0);
   testing::WriteKeyframesCsv(dir, {a, b});
   testing::WriteFootprintsGeoJson(dir, {b, a}, 8.0);
-  testing::WriteFile(dir + "/stats.json", R"({"frames": {"read": 410, "processed": 400, "dropped": 10},
-      "keyframes": {"total": 60, "in_mosaic": 55}, "timing_s": {"total": 40.0}, "peak_rss_mb": 812.5})");
+  // The files as app/pipeline's SessionRecord writes them (stats.json: orthofuse-stats-1).
+  testing::WriteFile(dir + "/frames.csv", "index,t_v_s,state,map_id\n0,0.0,tracking,0\n1,0.2,lost,0\n2,0.4,tracking,1\n");
+  testing::WriteFile(dir + "/stats.json", R"({"format": "orthofuse-stats-1", "frames": 400,
+      "frames_by_state": {"lost": 10, "tracking": 390}, "maps": 2, "keyframes": 60, "keyframes_in_mosaic": 55,
+      "georeferenced": true, "t_vg_s": 1.5, "t_vg_sigma_s": null, "frames_per_s": 10.0})");
+  // sync.json (the published georeference, rewritten during the run) wins over stats.json.
   testing::WriteFile(dir + "/sync.json", R"({"status": "published", "t_vg_s": 1.25, "t_vg_sigma_s": null})");
   const SessionData s = LoadSession(dir, false);
   ASSERT_EQ(s.keyframes.size(), 2u);
@@ -96,13 +102,36 @@ TEST(SessionDataTest, ReadsKeyframesFootprintsStatsAndSync) {
   EXPECT_EQ(s.footprints[0].id, 100);
   EXPECT_EQ(s.footprints[0].ring_m.size(), 4u);  // the closing vertex dropped
   EXPECT_NEAR((s.footprints[0].ring_m[0] - (b - Eigen::Vector2d(8, 8))).norm(), 0, 1e-3);
+  // Blend order, not file order: `b` was written first with order 0.
+  EXPECT_EQ(s.footprints[0].order, 0);
+  EXPECT_EQ(s.footprints[1].order, 1);
   EXPECT_EQ(s.status.frames, 400);
-  EXPECT_EQ(s.status.frames_dropped, 10);
+  EXPECT_EQ(s.status.frames_lost, 10);
+  EXPECT_EQ(s.status.tracking, "tracking");
   EXPECT_EQ(s.status.keyframes, 55);
   EXPECT_DOUBLE_EQ(s.status.fps, 10.0);
   EXPECT_DOUBLE_EQ(s.status.t_vg_s, 1.25);
   EXPECT_TRUE(std::isnan(s.status.t_vg_sigma_s));
   EXPECT_EQ(s.status.georef, "published");
+  EXPECT_EQ(StatusText(s.status), "frames 400 (10 lost) | tracking | keyframes 55 | 10.0 fps | t_vg 1.2500 s | "
+                                  "georef published");
+
+  // Before sync.json and stats.json exist (a run still going): frames.csv alone.
+  fs::remove(dir + "/sync.json");
+  fs::remove(dir + "/stats.json");
+  const SessionData early = LoadSession(dir, false);
+  EXPECT_EQ(early.status.frames, 3);
+  EXPECT_EQ(early.status.frames_lost, 1);
+  EXPECT_EQ(early.status.keyframes, 2);  // the footprints
+  EXPECT_TRUE(std::isnan(early.status.t_vg_s));
+  testing::WriteFile(dir + "/frames.csv", "index,t_v_s,state,map_id\n0,0.0\n");
+  try {
+    LoadSession(dir, false);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("frames.csv:2"), std::string::npos) << e.what();
+  }
+  fs::remove(dir + "/frames.csv");
 
   testing::WriteFile(dir + "/keyframes.csv", "time,lat,lon,alt\n0,46.5,x,400\n");
   try {

@@ -13,8 +13,8 @@
 #include <sstream>
 
 #include "blender/geotiff_io.h"
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 #include "gps_sync/gps_log.h"
 
 namespace orthofuse {
@@ -128,34 +128,58 @@ std::vector<SessionFootprint> ReadFootprints(const std::string& path, const MapP
   return out;
 }
 
-int64_t CountFrames(const std::string& path) {
+// frames.csv (index,t_v_s,state,map_id, the pipeline's SessionRecord): rows, and the state of
+// the last frame. A missing file: frames -1.
+void ReadFramesCsv(const std::string& path, int64_t* frames, int64_t* lost, std::string* last_state) {
   std::ifstream in(path);
-  if (!in) return -1;
+  if (!in) return;
   std::string line;
-  int64_t rows = -1;  // the header is not a frame
-  while (std::getline(in, line)) rows += line.empty() ? 0 : 1;
-  return std::max<int64_t>(rows, 0);
+  std::getline(in, line);  // header
+  int64_t rows = 0, lost_rows = 0;
+  for (int n = 2; std::getline(in, line); ++n) {
+    if (line.empty() || line == "\r") continue;
+    const std::vector<std::string> cells = SplitCsv(line);
+    if (cells.size() < 3) throw InputError(InputLocation{path, n}, "expected index,t_v_s,state,map_id");
+    ++rows;
+    std::string state = cells[2];
+    if (!state.empty() && state.back() == '\r') state.pop_back();
+    if (state == "lost") ++lost_rows;
+    *last_state = state;
+  }
+  *frames = rows;
+  *lost = lost_rows;
 }
 
+// stats.json as the pipeline writes it (format orthofuse-stats-1: frames, frames_by_state,
+// keyframes_in_mosaic, frames_per_s, georeferenced, t_vg_s, t_vg_sigma_s, ...); then sync.json
+// (status, t_vg_s, t_vg_sigma_s of the published georeference), which a run still going
+// rewrites before stats.json exists; frames.csv when stats.json is absent.
 void ReadStatus(const std::string& dir, SessionData* s) {
   SessionStatus& st = s->status;
-  st.frames = CountFrames(dir + "/frames.csv");
+  ReadFramesCsv(dir + "/frames.csv", &st.frames, &st.frames_lost, &st.tracking);
   if (const auto stats = ReadJson(dir + "/stats.json")) {
-    const double processed = Number(*stats, {"frames", "processed"});
-    if (std::isfinite(processed)) st.frames = static_cast<int64_t>(processed);
-    const double dropped = Number(*stats, {"frames", "dropped"});
-    if (std::isfinite(dropped)) st.frames_dropped = static_cast<int64_t>(dropped);
-    const double in_mosaic = Number(*stats, {"keyframes", "in_mosaic"});
+    const double frames = Number(*stats, {"frames"});
+    if (std::isfinite(frames)) st.frames = static_cast<int64_t>(frames);
+    const double lost = Number(*stats, {"frames_by_state", "lost"});
+    if (std::isfinite(lost)) st.frames_lost = static_cast<int64_t>(lost);
+    else if (stats->contains("frames_by_state")) st.frames_lost = 0;
+    const double in_mosaic = Number(*stats, {"keyframes_in_mosaic"});
     if (std::isfinite(in_mosaic)) st.keyframes = static_cast<int64_t>(in_mosaic);
-    st.memory_mb = Number(*stats, {"peak_rss_mb"});
-    const double total_s = Number(*stats, {"timing_s", "total"});
-    if (std::isfinite(total_s) && total_s > 0 && st.frames > 0) st.fps = st.frames / total_s;
+    st.fps = Number(*stats, {"frames_per_s"});
+    st.t_vg_s = Number(*stats, {"t_vg_s"});
+    st.t_vg_sigma_s = Number(*stats, {"t_vg_sigma_s"});
+    if (stats->contains("georeferenced") && (*stats)["georeferenced"].is_boolean()) {
+      st.georef = (*stats)["georeferenced"].get<bool>() ? "published" : "none";
+    }
   }
   if (st.keyframes < 0 && !s->footprints.empty()) st.keyframes = static_cast<int64_t>(s->footprints.size());
   if (st.keyframes < 0 && !s->keyframes.empty()) st.keyframes = static_cast<int64_t>(s->keyframes.size());
   if (const auto sync = ReadJson(dir + "/sync.json")) {
-    st.t_vg_s = Number(*sync, {"t_vg_s"});
-    st.t_vg_sigma_s = Number(*sync, {"t_vg_sigma_s"});
+    const double t_vg = Number(*sync, {"t_vg_s"});
+    if (std::isfinite(t_vg)) {
+      st.t_vg_s = t_vg;
+      st.t_vg_sigma_s = Number(*sync, {"t_vg_sigma_s"});
+    }
     if (sync->contains("status") && (*sync)["status"].is_string()) st.georef = (*sync)["status"];
   }
 }

@@ -6,8 +6,12 @@
 //   keyframes.csv            time,lat,lon,alt,qw,qx,qy,qz → the flight track
 //   footprints.geojson       one WGS84 Polygon per blended keyframe (id, t_v_s, order, map_id)
 //   frames.csv               index,t_v_s,state,map_id → frames and tracking state
-//   stats.json               the run's figures (frames, keyframes, memory, gps.path, epsg)
+//   stats.json               the run's figures (app/pipeline/session_record.h, format
+//                            orthofuse-stats-1: frames, frames_by_state, keyframes_in_mosaic,
+//                            frames_per_s, georeferenced, t_vg_s; optional gps.path)
 //   sync.json                the georeference (t_vg_s, t_vg_sigma_s, status)
+// These are the files the pipeline writes (MappingPipeline::Finish, SessionRecord); the
+// time-lapse reveals the footprints in their `order`.
 // Everything geographic is projected into the mosaic's map CRS (metres) at load time.
 
 #include <Eigen/Core>
@@ -40,13 +44,13 @@ struct TrackPoint {
 
 // The status line's figures (NaN / -1 where the session does not say).
 struct SessionStatus {
-  int64_t frames = -1;          // frames processed
-  int64_t frames_dropped = -1;  // frames read but not processed
+  int64_t frames = -1;          // frames pushed (stats.json frames, else frames.csv rows)
+  int64_t frames_lost = -1;     // of them, tracking state "lost"
+  std::string tracking;         // the last frame's state in frames.csv ("" = unknown)
   int64_t keyframes = -1;       // keyframes in the mosaic
   double t_vg_s = std::numeric_limits<double>::quiet_NaN();        // clock offset t_g - t_v
   double t_vg_sigma_s = std::numeric_limits<double>::quiet_NaN();  // its 1-sigma
-  std::string georef;           // sync.json status ("" = none)
-  double memory_mb = std::numeric_limits<double>::quiet_NaN();     // peak RSS
+  std::string georef;           // sync.json status, else "published"/"none" from stats.json
   double fps = std::numeric_limits<double>::quiet_NaN();           // pipeline frames/s
 };
 

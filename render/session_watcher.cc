@@ -7,7 +7,7 @@
 #include <stdexcept>
 
 #include "blender/geotiff_io.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {

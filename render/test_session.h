@@ -13,7 +13,7 @@
 
 #include "blender/tile_grid.h"
 #include "blender/tile_writer.h"
-#include "gps_sync/geodesy.h"
+#include "core/geometry/geodesy.h"
 #include "tests/testing.h"
 
 namespace orthofuse::testing {

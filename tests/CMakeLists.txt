@@ -5,10 +5,13 @@ endif()
 orthofuse_add_library(
   NAME orthofuse_testing
   SRCS testing.cc
-  PUBLIC_LINK orthofuse_core GTest::gtest
+  PUBLIC_LINK orthofuse_base ${OpenCV_LIBS} GTest::gtest
 )
-# scripts/nightly.sh on three flights, one broken (real runs: a few minutes on 2 cores).
+# The SLAM end to end on simulated flights, scored against their truth.
+orthofuse_add_test(NAME tests/slam_e2e SRCS slam_e2e_test.cc LINK orthofuse_slam orthofuse_sim orthofuse_eval
+                   TIMEOUT 600)
+# scripts/nightly.sh on three flights, one broken (tiny flights: about a minute on 2 cores).
 if(TARGET orthofuse)
   add_test(NAME tests/nightly COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nightly_test.sh $<TARGET_FILE:orthofuse>)
-  set_tests_properties(tests/nightly PROPERTIES TIMEOUT 1200)
+  set_tests_properties(tests/nightly PROPERTIES TIMEOUT 300)
 endif()

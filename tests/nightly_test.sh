@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # scripts/nightly.sh end to end (issue 21): three flights, one broken, give two results and
-# one clear failure, with no display; a second call runs nothing. Real runs of two small
-# simulated flights (36 s, 5 frames/s, the app/run test's recipe; the second is a copy).
+# one clear failure, with no display; a second call runs nothing; a changed input runs again.
+# Real runs of a tiny simulated flight (20 s at 5 frames/s: two 40 m lanes and the turn, the
+# least that georeferences; 480x270 frames; the second flight is a copy), so the whole test
+# takes about a minute on 2 cores (it took 9 with 36 s flights of 960x540 frames).
 #   tests/nightly_test.sh ORTHOFUSE_BIN
 set -euo pipefail
 BIN="$1"
@@ -11,8 +13,20 @@ trap 'rm -rf "$WORK"' EXIT
 fail() { echo "FAIL: $*"; exit 1; }
 
 mkdir -p "$WORK/flights"
-"$BIN" simulate --out "$WORK/flights/alpha" --force --set flight.duration_s=36 --set flight.lane_length_m=100 \
-  --set flight.fps=5 --set world.margin_m=60 --set "gps.formats=[csv]" --set gps.t_vg_s=-1.3 >/dev/null
+cat >"$WORK/camera_480x270.yaml" <<'EOF_CAMERA'
+name: simulated 480x270 video camera (config/cameras/sim_960x540.yaml at half size)
+model: brown_conrady
+width: 480
+height: 270
+fx: 350.0
+fy: 350.0
+cx: 239.5
+cy: 134.5
+distortion: [-0.06, 0.015, 0.0002, -0.0001, 0.0]
+EOF_CAMERA
+"$BIN" simulate --out "$WORK/flights/alpha" --force --set flight.duration_s=20 --set flight.lane_length_m=40 \
+  --set flight.fps=5 --set world.margin_m=30 --set "gps.formats=[csv]" --set gps.t_vg_s=-1.3 \
+  --set "camera.profile=$WORK/camera_480x270.yaml" >/dev/null
 cp -r "$WORK/flights/alpha" "$WORK/flights/bravo"
 mkdir -p "$WORK/flights/broken"                       # a flight folder with a corrupt camera
 cp "$WORK/flights/alpha/gps.csv" "$WORK/flights/broken/"
