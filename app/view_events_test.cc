@@ -115,18 +115,20 @@ struct Recorder {
   }
 };
 
-// A tiny simulated flight through the real MappingPipeline: the live scene ends up with the
+// A tiny simulated flight (20 s at 5 frames/s: two 40 m lanes and the turn) through the real
+// MappingPipeline: the live scene ends up with the
 // tiles and footprints `orthofuse view` reads from the session folder afterwards.
 TEST(ViewEventForwarder, ARealRunsEventsGiveTheSceneTheSessionFilesDescribe) {
-  const SimulatedWorld world(LoadScenario("", {"flight.duration_s=36", "flight.lane_length_m=100", "flight.fps=5",
-                                               "world.margin_m=60", "gps.t_vg_s=-1.3"}));
+  const SimulatedWorld world(LoadScenario("", {"flight.duration_s=20", "flight.lane_length_m=40", "flight.fps=5",
+                                               "world.margin_m=30", "gps.t_vg_s=-1.3"}));
   const std::string session = testing::MakeTempDir("view_events_run");
   PipelineSetup setup;
   setup.camera = world.camera();
   setup.out_dir = session;
   setup.deterministic = true;
   setup.total_frames = static_cast<int64_t>(world.frames().size());
-  MappingPipeline pipeline(DefaultAppConfig(), setup);
+  const AppConfig config = DefaultAppConfig();  // the pipeline keeps a reference
+  MappingPipeline pipeline(config, setup);
   Recorder recorder;
   pipeline.AddListener([&](const PipelineEvent& e) { recorder(e); });
   // Fixes interleaved with the frames as a live stream gives them (t_g = t_v + t_vg).

@@ -2,8 +2,10 @@
 # scripts/nightly.sh end to end (issue 21): three flights, one broken, give two results and
 # one clear failure, with no display; a second call runs nothing; a changed input runs again.
 # Real runs of a tiny simulated flight (20 s at 5 frames/s: two 40 m lanes and the turn, the
-# least that georeferences; 480x270 frames; the second flight is a copy), so the whole test
-# takes about a minute on 2 cores (it took 9 with 36 s flights of 960x540 frames).
+# least that georeferences; 480x270 frames of 0.29 m over a 0.2 m texture; the second flight
+# is a copy): about 20 s of CPU (it took 9 minutes with 36 s flights of 960x540 frames). The
+# script is what is tested, not the map: at 480x270 most keyframes are rejected ("camera is
+# not above the ground plane"), so the mosaic is small, but every step runs.
 #   tests/nightly_test.sh ORTHOFUSE_BIN
 set -euo pipefail
 BIN="$1"
@@ -25,7 +27,7 @@ cy: 134.5
 distortion: [-0.06, 0.015, 0.0002, -0.0001, 0.0]
 EOF_CAMERA
 "$BIN" simulate --out "$WORK/flights/alpha" --force --set flight.duration_s=20 --set flight.lane_length_m=40 \
-  --set flight.fps=5 --set world.margin_m=30 --set "gps.formats=[csv]" --set gps.t_vg_s=-1.3 \
+  --set flight.fps=5 --set world.margin_m=30 --set world.gsd_m=0.2 --set "gps.formats=[csv]" --set gps.t_vg_s=-1.3 \
   --set "camera.profile=$WORK/camera_480x270.yaml" >/dev/null
 cp -r "$WORK/flights/alpha" "$WORK/flights/bravo"
 mkdir -p "$WORK/flights/broken"                       # a flight folder with a corrupt camera
@@ -33,7 +35,9 @@ cp "$WORK/flights/alpha/gps.csv" "$WORK/flights/broken/"
 printf 'model: pinhole\nwidth: banana\n' >"$WORK/flights/broken/camera.yaml"
 cp -r "$WORK/flights/alpha/frames" "$WORK/flights/alpha/frames.csv" "$WORK/flights/broken/"
 
-export ORTHOFUSE_BIN="$BIN" NIGHTLY_TIMELAPSE_ARGS="--duration 2 --timelapse-size 320x240"
+# --deterministic: the same result on every call (the flight is small enough that a run
+# without it now and then blends no keyframe, exit 5, which would make this test flaky).
+export ORTHOFUSE_BIN="$BIN" NIGHTLY_RUN_ARGS="--deterministic" NIGHTLY_TIMELAPSE_ARGS="--duration 2 --timelapse-size 320x240"
 set +e
 DISPLAY=:99 "$ROOT/scripts/nightly.sh" "$WORK/flights" "$WORK/out" >"$WORK/first.txt" 2>&1
 status=$?
