@@ -46,4 +46,8 @@ if(ORTHOFUSE_XVFB_RUN)
            $<TARGET_FILE:render_map_window>)
   set_tests_properties(render/map_window_xvfb PROPERTIES TIMEOUT 300
     ENVIRONMENT "ORTHOFUSE_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+elseif(ORTHOFUSE_BUILD_TESTS)
+  add_test(NAME render/map_window_xvfb COMMAND ${CMAKE_COMMAND} -E echo
+           "render/map_window_xvfb skipped: no xvfb-run (scripts/install-deps.sh installs xvfb and xauth)")
+  set_tests_properties(render/map_window_xvfb PROPERTIES SKIP_REGULAR_EXPRESSION "skipped: no xvfb-run")
 endif()
