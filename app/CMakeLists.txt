@@ -5,8 +5,8 @@ add_subdirectory(eval)
 add_subdirectory(pipeline)
 
 add_executable(orthofuse
-  config_command.cc console_events.cc gps_synth_command.cc info_command.cc main.cc run_command.cc
-  slam_command.cc)
+  config_command.cc console_events.cc gps_synth_command.cc info_command.cc main.cc render_command.cc
+  run_command.cc slam_command.cc view_events.cc)
 target_link_libraries(orthofuse PRIVATE orthofuse_pipeline orthofuse_sim orthofuse_eval orthofuse_render
                       CLI11::CLI11)
 orthofuse_set_warnings(orthofuse)
@@ -16,3 +16,14 @@ if(ORTHOFUSE_BUILD_TESTS)
   set_tests_properties(app/cli PROPERTIES ENVIRONMENT
     "ORTHOFUSE_SOURCE_DIR=${PROJECT_SOURCE_DIR};ORTHOFUSE_BIN=$<TARGET_FILE:orthofuse>")
 endif()
+# `orthofuse render` / `view` as a user runs them: the built binary (links orthofuse_render
+# for its test session writer, never the executable).
+orthofuse_add_test(NAME app/render SRCS render_test.cc LINK orthofuse_render)
+if(ORTHOFUSE_BUILD_TESTS)
+  set_tests_properties(app/render PROPERTIES ENVIRONMENT
+    "ORTHOFUSE_SOURCE_DIR=${PROJECT_SOURCE_DIR};ORTHOFUSE_BIN=$<TARGET_FILE:orthofuse>")
+endif()
+# The adapter from pipeline events to a MapScene (a live window's feed): compiled into the
+# executable and into its test, which links pipeline + render (+ sim for a tiny real run).
+orthofuse_add_test(NAME app/view_events SRCS view_events.cc view_events_test.cc
+                   LINK orthofuse_pipeline orthofuse_render orthofuse_sim TIMEOUT 600)
