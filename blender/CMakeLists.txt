@@ -19,6 +19,9 @@ orthofuse_add_library(
     mosaic_export.cc
     mosaic_session.cc
     height_grid_io.cc
+    region_sources.cc
+    coregistration.cc
+    region_merge.cc
   PUBLIC_LINK
     orthofuse_gps_sync
   PRIVATE_LINK
@@ -52,3 +55,5 @@ orthofuse_add_test(NAME blender/gain_compensation SRCS gain_compensation_test.cc
 orthofuse_add_test(NAME blender/mosaic_session SRCS mosaic_session_test.cc LINK orthofuse_blender orthofuse_render)
 # A HeightGrid from a DEM GeoTIFF (ellipsoidal heights → session ENU).
 orthofuse_add_test(NAME blender/height_grid_io SRCS height_grid_io_test.cc LINK orthofuse_blender GDAL::GDAL)
+# Many sessions into one regional mosaic: co-registration, gains, tile ranges, idempotence.
+orthofuse_add_test(NAME blender/region_merge SRCS region_merge_test.cc LINK orthofuse_blender GDAL::GDAL TIMEOUT 600)

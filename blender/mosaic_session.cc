@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <future>
 #include <limits>
 #include <stdexcept>
 
+#include "blender/geotiff_io.h"
 #include "core/input_error.h"
 
 namespace orthofuse {
@@ -390,6 +392,16 @@ int64_t MosaicSession::Flush() {
     TileEvent e;
     e.tile = GridTile(key);
     writer_->WriteTile(e.tile, bgra);  // throws InputError naming the file: pending_ kept
+    if (options_.write_weights) {
+      const MultibandTile* tile = blender_->FindTile(key.col, key.row);
+      if (tile != nullptr) {
+        const std::string dir = session_dir_ + "/weights/L" + std::to_string(e.tile.level);
+        std::error_code ec;
+        std::filesystem::create_directories(dir, ec);
+        WriteFloatGeoTiff(dir + "/" + std::to_string(e.tile.col) + "_" + std::to_string(e.tile.row) + ".tif",
+                          tile->WeightSum(), grid_.TileRaster(e.tile, writer_->epsg()));
+      }
+    }
     e.version = ++tile_versions_[e.tile];
     e.kind = e.version == 1 ? TileEvent::Kind::kWritten : TileEvent::Kind::kUpdated;
     e.path = writer_->TilePath(e.tile);

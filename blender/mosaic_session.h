@@ -135,6 +135,11 @@ class MosaicSession {
     // Pending tiles are written every this many added keyframes (and on Flush()); 0 = only on
     // Flush(). >= 0.
     int flush_every_keyframes = 25;
+    // Also write each tile's blend weight (Σ of the keyframe weights at every pixel, what the
+    // multiband blender normalises by) as <session>/weights/L<l>/<c>_<r>.tif (Float32) beside
+    // the tile, so that `orthofuse merge` can weigh this flight against others as the blender
+    // weighs keyframes (issue 24). Opt-in: ~1.5x the tiles' disk space and write time.
+    bool write_weights = false;
     // Returns false and says why (starting with the field name) when a value is invalid.
     bool Check(std::string* reason) const;
   };

@@ -430,6 +430,12 @@ std::unique_ptr<MultibandTile> MultibandTile::Deserialize(const std::string& pat
   return tile;
 }
 
+cv::Mat MultibandTile::WeightSum() const {
+  cv::Mat w;
+  cv::extractChannel(acc_[0], w, 3);
+  return w;
+}
+
 cv::Mat MultibandTile::Collapse() const {
   CollapseBuffers buffers;
   return Collapse(&buffers);

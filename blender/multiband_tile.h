@@ -170,6 +170,9 @@ class MultibandTile {
   // The blended core: CV_8UC4 BGRA, tile_size_px square; colour = collapse of the
   // per-band normalised sums, alpha = 255 where the finest weight sum > alpha_weight_eps.
   cv::Mat Collapse() const;
+  // Σ of the contributions' weights at each core pixel (band 0's weight sum): CV_32F,
+  // tile_size_px square. What a regional merge weighs this flight's pixels with (issue 24).
+  cv::Mat WeightSum() const;
   // Scratch buffers of Collapse(), kept by a caller that collapses many tiles so that each
   // call does not allocate (and page-fault) fresh multi-megabyte buffers.
   struct CollapseBuffers {
