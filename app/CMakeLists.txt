@@ -10,6 +10,7 @@ orthofuse_add_library(
     info_command.cc
     input_summary.cc
     map_command.cc
+    merge_command.cc
     plot.cc
     run_command.cc
     session_files.cc
@@ -43,3 +44,12 @@ orthofuse_add_test(NAME app/map SRCS map_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/eval_command SRCS eval_command_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/slam SRCS slam_test.cc LINK orthofuse_app TIMEOUT 600)
 orthofuse_add_test(NAME app/run SRCS run_test.cc LINK orthofuse_app TIMEOUT 600)
+# The cluster scripts (issue 24): the local pipeline always (three short simulated flights,
+# parallel tile ranges, finish, a second pass that redoes nothing); the one-node Slurm cluster
+# where slurm-wlm and munge are installed (skipped otherwise).
+if(ORTHOFUSE_BUILD_TESTS)
+  add_test(NAME scripts/slurm-local COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test-slurm.sh --local-only)
+  add_test(NAME scripts/slurm COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test-slurm.sh)
+  set_tests_properties(scripts/slurm-local scripts/slurm PROPERTIES
+    ENVIRONMENT "ORTHOFUSE_BIN=$<TARGET_FILE:orthofuse>" SKIP_RETURN_CODE 77 TIMEOUT 1800 RUN_SERIAL TRUE)
+endif()

@@ -81,6 +81,7 @@ AppConfig LoadAppConfig(const std::string& path) {
   blender.Get("num_bands", &config.blender.num_bands);
   blender.Get("memory_budget_mb", &config.blender.memory_budget_mb);
   blender.Get("gain_compensation", &config.blender.gain_compensation);
+  blender.Get("write_weights", &config.blender.write_weights);
   blender.Get("max_view_angle_deg", &config.blender.max_view_angle_deg);
   blender.Get("max_keyframe_overlap", &config.blender.max_keyframe_overlap);
   blender.Validate(config.blender);

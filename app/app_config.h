@@ -37,6 +37,9 @@ struct BlenderConfigOptions {
   // fraction of the ground under the central half of its image is under the central half of
   // blended keyframes already, (0, 1]; 1 blends every keyframe.
   double max_keyframe_overlap = 0.8;
+  // Also write each tile's blend weight raster (SESSION/weights/, Float32) for `orthofuse
+  // merge`, which then weighs flights against each other as the blender weighs keyframes.
+  bool write_weights = false;
 
   bool Check(std::string* reason) const;  // reason starts with the field name
 };

@@ -45,6 +45,7 @@ TEST(AppConfig, DefaultYamlMatchesBuiltInDefaults) {
   EXPECT_EQ(file.blender.num_bands, built_in.blender.num_bands);
   EXPECT_EQ(file.blender.memory_budget_mb, built_in.blender.memory_budget_mb);
   EXPECT_EQ(file.blender.gain_compensation, built_in.blender.gain_compensation);
+  EXPECT_EQ(file.blender.write_weights, built_in.blender.write_weights);
   EXPECT_EQ(file.blender.max_view_angle_deg, built_in.blender.max_view_angle_deg);
   EXPECT_EQ(file.blender.max_keyframe_overlap, built_in.blender.max_keyframe_overlap);
   EXPECT_EQ(file.frames.reverse, built_in.frames.reverse);

@@ -18,7 +18,8 @@ int RunConfig(const ConfigArgs& args) {
             << config.blender.memory_budget_mb << " MiB, gain compensation "
             << (config.blender.gain_compensation ? "on" : "off") << ", view angle clip "
             << config.blender.max_view_angle_deg << " deg, keyframes overlapping more than "
-            << config.blender.max_keyframe_overlap << " left out (run)\n"
+            << config.blender.max_keyframe_overlap << " left out (run), weight rasters "
+            << (config.blender.write_weights ? "written" : "not written") << "\n"
             << "  sync:   t_vg searched over +-" << config.sync.search_window_s << " s, fixes without accuracy "
             << config.sync.default_hacc_m << " m / " << config.sync.default_vacc_m << " m, outlier gate "
             << config.sync.outlier_gate_m << " m, nadir prior ";

@@ -8,6 +8,7 @@
 #include "app/commands.h"
 #include "app/eval_command.h"
 #include "app/map_command.h"
+#include "app/merge_command.h"
 #include "app/run_command.h"
 #include "app/slam_command.h"
 #include "app/gps_synth_command.h"
@@ -166,6 +167,28 @@ int main(int argc, char** argv) {
   export_cmd->add_option("--xyz-format", export_args.xyz_format, "PNG or WEBP")
       ->check(CLI::IsMember({"PNG", "WEBP"}));
 
+  orthofuse::MergeArgs merge_args;
+  CLI::App* merge_cmd = app.add_subcommand(
+      "merge", "merge many sessions into one regional mosaic on the same tile grid (co-registered, "
+               "gain-matched; idempotent steps: --plan-only, --tiles K/N, --finish)");
+  merge_cmd->add_option("sessions", merge_args.sessions, "session folders (may be omitted once REGION/region.json names them)");
+  merge_cmd->add_option("--out", merge_args.out_dir, "region folder")->required();
+  merge_cmd->add_option("--tiles", merge_args.tiles, "merge only the K-th of N tile ranges, 0 <= K < N (no finish)");
+  merge_cmd->add_flag("--finish", merge_args.finish, "only the finish step: mosaic.vrt and mosaic.tif (COG, overviews)");
+  merge_cmd->add_flag("--plan-only", merge_args.plan_only, "only co-register and gain-match (REGION/region.json)");
+  merge_cmd->add_option("--reference", merge_args.reference, "session (folder or name) that keeps its georeference");
+  merge_cmd->add_flag("--no-coregister", merge_args.no_coregister, "keep every session's GPS georeference");
+  merge_cmd->add_flag("--no-gain", merge_args.no_gain, "no exposure gain between flights");
+  merge_cmd->add_flag("--reregister", merge_args.reregister, "recompute every session's correction and gain");
+  merge_cmd->add_flag("--agreement", merge_args.agreement,
+                      "measure the flights' disagreement in their overlap before/after co-registration");
+  merge_cmd->add_flag("--no-session-weights", merge_args.no_session_weights,
+                      "blend by distance from the coverage edge even where sessions wrote weights/");
+  merge_cmd->add_option("--bands", merge_args.bands, "multiband bands across flights (default blender.num_bands)")
+      ->check(CLI::Range(1, 7));
+  merge_cmd->add_option("--memory-mb", merge_args.memory_mb, "memory budget, MiB (tile cache = half)")
+      ->check(CLI::Range(16, 1 << 20));
+
   CLI11_PARSE(app, argc, argv);
   FLAGS_v = verbosity;
   FLAGS_minloglevel = verbosity > 0 ? google::GLOG_INFO : google::GLOG_WARNING;
@@ -188,6 +211,7 @@ int main(int argc, char** argv) {
     if (*run_cmd) return orthofuse::RunRun(run_args, config);
     if (*slam_cmd) return orthofuse::RunSlam(slam_args, config);
     if (*synth_cmd) return orthofuse::RunGpsSynth(synth_args);
+    if (*merge_cmd) return orthofuse::RunMerge(merge_args, config);
     if (*export_cmd) {
       if (export_args.xyz_min_zoom >= 0 && export_args.xyz_max_zoom < export_args.xyz_min_zoom) {
         export_args.xyz_max_zoom = export_args.xyz_min_zoom;

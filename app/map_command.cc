@@ -124,6 +124,7 @@ int RunMap(const MapArgs& args, const AppConfig& config) {
   session_options.num_bands = config.blender.num_bands;
   session_options.memory_budget_mb = config.blender.memory_budget_mb;
   session_options.gain.enabled = config.blender.gain_compensation;
+  session_options.write_weights = config.blender.write_weights;
   session_options.enable_reblend = false;     // poses are final: keep nothing for re-blend
   session_options.flush_every_keyframes = 0;  // flushed below, with the progress line
   const HeightGrid ground = args.dem_path.empty() ? HeightGrid(in.plane) : HeightGridFromDem(args.dem_path, enu, in.plane);

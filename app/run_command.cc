@@ -464,6 +464,7 @@ class Backend {
     options.num_bands = config_.blender.num_bands;
     options.memory_budget_mb = config_.blender.memory_budget_mb;
     options.gain.enabled = config_.blender.gain_compensation;
+    options.write_weights = config_.blender.write_weights;
     options.ortho.max_view_angle_deg = config_.blender.max_view_angle_deg;
     options.enable_reblend = true;  // BA and the georeference move keyframes later
     // A keyframe is re-blended when its footprint moves by kLiveReblendPx (kFinalReblendPx

@@ -20,6 +20,7 @@ void VisitFields(SimWorldOptions& o, V&& v) {
   v("texture", o.texture);
   v("gsd_m", o.gsd_m);
   v("margin_m", o.margin_m);
+  v("half_extent_m", o.half_extent_m);
   v("seed", o.seed);
   v("relief", o.relief);
   v("relief_amplitude_m", o.relief_amplitude_m);
@@ -116,6 +117,7 @@ bool SimWorldOptions::Check(std::string* r) const {
   if (!In(origin_alt_m, -500, 9000)) return Bad(r, "origin_alt_m", "must be in [-500, 9000] m");
   if (!(gsd_m > 0 && gsd_m <= 10)) return Bad(r, "gsd_m", "must be in (0, 10] m");
   if (!In(margin_m, 0, 10000)) return Bad(r, "margin_m", "must be in [0, 10000] m");
+  if (!In(half_extent_m, 0, 20000)) return Bad(r, "half_extent_m", "must be in [0, 20000] m");
   if (relief != "none" && relief != "hills" && relief != "dem")
     return Bad(r, "relief", "must be 'none', 'hills' or 'dem', is '" + relief + "'");
   if (!In(relief_amplitude_m, 0, 1000)) return Bad(r, "relief_amplitude_m", "must be in [0, 1000] m");

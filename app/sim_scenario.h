@@ -21,6 +21,11 @@ struct SimWorldOptions {
   std::string texture;               // image file ("" = procedural); georeferenced by gsd_m
   double gsd_m = 0.1;                // metres per texture pixel, (0, 10]
   double margin_m = 80.0;            // procedural texture extends this far past the flight
+  // > 0: the procedural texture spans ±half_extent_m east and north of the origin whatever
+  // the flight, so that flights with other plans over the same world.seed see the same
+  // ground (issue 24's regional merge); it must cover what the flight sees. 0 = from the
+  // flight (its extent + margin_m). Metres, [0, 20000].
+  double half_extent_m = 0.0;
   int64_t seed = 1;                  // procedural texture seed (and of the procedural hills)
   // Relief: "none" (flat at origin_alt_m), "hills" (procedural, from `seed`) or "dem" (the
   // DEM GeoTIFF `dem`, any CRS GDAL reads, heights taken as metres above the ellipsoid; it

@@ -18,6 +18,7 @@
 #include "app/sim_truth.h"
 #include "blender/geotiff_io.h"
 #include "core/camera_io.h"
+#include "core/input_error.h"
 #include "gps_sync/gps_writers.h"
 #include "render/procedural_ground.h"
 
@@ -214,6 +215,15 @@ int RunSimulate(const SimulateArgs& args) {
   const double footprint = FootprintRadius(camera, s, ReliefDepthBelowOrigin(s.world, lo - flat_seen, hi + flat_seen));
   Eigen::Vector2d half = lo.cwiseAbs().cwiseMax(hi.cwiseAbs()).array() + footprint + s.world.margin_m;
   if (s.world.heading_deg != 0) half.setConstant(half.norm());  // a rotated texture must still cover it
+  if (s.world.half_extent_m > 0) {
+    if (half.maxCoeff() - s.world.margin_m > s.world.half_extent_m) {
+      throw InputError("world.half_extent_m", "the flight sees ground up to " +
+                                                  std::to_string(half.maxCoeff() - s.world.margin_m) +
+                                                  " m from the origin, beyond half_extent_m = " +
+                                                  std::to_string(s.world.half_extent_m));
+    }
+    half.setConstant(s.world.half_extent_m);
+  }
   // The relief covers everything the flight can see (the procedural texture's extent),
   // and is checked against the flight before the texture is made.
   const Eigen::Vector2d relief_half = half.array() + 2 * s.world.relief_spacing_m;

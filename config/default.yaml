@@ -41,6 +41,9 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
                              # counted) when more than this fraction of the ground under the
                              # central half of its image is under the central half of blended
                              # ones already, (0, 1]; 1 blends every keyframe
+  write_weights: false     # also write each tile's blend weight (SESSION/weights/L<l>/<c>_<r>.tif,
+                           # Float32) for `orthofuse merge`, which then weighs flights as the
+                           # blender weighs keyframes (else by distance from the coverage edge)
 
 sync:                  # `orthofuse run`: GPS-video time offset t_vg and the Sim3 to the Earth
   search_window_s: 10.0    # t_vg is searched over +- this around the centre (the median t_g - t_v of

@@ -30,6 +30,7 @@ PACKAGES=(
   # Test-only tools: tests that need them skip with a message where they are absent.
   xvfb xauth               # a display for the GLFW window test
   chromium                 # headless screenshots of the report and the viewer
+  slurm-wlm munge          # a one-node Slurm cluster on localhost for scripts/slurm/test-slurm.sh
 )
 
 missing=()
