@@ -31,7 +31,7 @@ for i in 0 1 2; do
   fi
   sessions+=("$s")
   "$BIN" eval --truth "$f" --result "$s" --out "$s/eval" > "$OUT/eval-session$i.log" 2>&1 || true
-  echo "session$i: $(grep -m1 -E 'shift|coverage' "$OUT/eval-session$i.log" || true)"
+  echo "session$i vs its truth: $(grep -E 'abs rmse|photometry' "$OUT/eval-session$i.log" | tr -s ' ' | tr '\n' ';' || true)"
 done
 echo "== merge without co-registration"
 rm -rf "$OUT/region-gps"
@@ -44,9 +44,9 @@ cat "$OUT/merge.log"
 grep -E "Maximum resident|Elapsed" "$OUT/merge.time"
 for i in 0 1 2; do
   "$BIN" eval --truth "$OUT/flight$i" --result "$OUT/region" --out "$OUT/region/eval$i" > "$OUT/eval-region$i.log" 2>&1 || true
-  echo "region vs truth of flight$i: $(grep -m1 -E 'shift|coverage' "$OUT/eval-region$i.log" || true)"
+  echo "region vs truth of flight$i: $(grep -E 'abs rmse|photometry' "$OUT/eval-region$i.log" | tr -s ' ' | tr '\n' ';' || true)"
   "$BIN" eval --truth "$OUT/flight$i" --result "$OUT/region-gps" --out "$OUT/region-gps/eval$i" > "$OUT/eval-region-gps$i.log" 2>&1 || true
-  echo "uncorrected region vs truth of flight$i: $(grep -m1 -E 'shift|coverage' "$OUT/eval-region-gps$i.log" || true)"
+  echo "uncorrected region vs truth of flight$i: $(grep -E 'abs rmse|photometry' "$OUT/eval-region-gps$i.log" | tr -s ' ' | tr '\n' ';' || true)"
 done
 echo "== merge time with N tile ranges in parallel (the plan is read from region.json)"
 for n in 1 2 4; do

@@ -34,8 +34,20 @@ echo "test-slurm: working in $WORK"
 fail() { echo "test-slurm: FAILED: $*" >&2; exit 1; }
 
 # Three short flights over one world: the same texture (world.half_extent_m fixes it), three
-# lawnmower headings, three seeds (GPS noise and bias walk).
-SIM=(--set flight.duration_s=20 --set flight.lane_length_m=60 --set flight.lane_spacing_m=40 --set flight.fps=5
+# lawnmower headings, three seeds (GPS noise and bias walk); small frames (the simulator's
+# camera at half size) to keep the test short.
+cat > "$WORK/camera_480x270.yaml" <<'CAM'
+name: simulated 480x270 video camera (test-slurm.sh)
+model: brown_conrady
+width: 480
+height: 270
+fx: 350.0
+fy: 350.0
+cx: 239.5
+cy: 134.5
+distortion: [-0.06, 0.015, 0.0002, -0.0001, 0.0]
+CAM
+SIM=(--set camera.profile="$WORK/camera_480x270.yaml" --set flight.duration_s=20 --set flight.lane_length_m=60 --set flight.lane_spacing_m=40 --set flight.fps=5
      --set world.half_extent_m=200 --set gps.formats=[csv] --set camera.noise_sigma=1.0)
 flights="$WORK/flights.txt"
 slurm_flights="$WORK/flights-slurm.txt"
@@ -84,7 +96,7 @@ cleanup() {
 }
 trap cleanup EXIT
 dd if=/dev/urandom of="$C/munge/munge.key" bs=1024 count=1 status=none
-chmod 700 "$C/munge"
+chmod 711 "$C/munge"
 chmod 400 "$C/munge/munge.key"
 munged --foreground --force --key-file="$C/munge/munge.key" --socket="$C/munge/munge.sock" \
   --pid-file="$C/munge/munged.pid" --log-file="$C/munge/munged.log" --seed-file="$C/munge/munge.seed" &
