@@ -115,6 +115,42 @@ TEST_F(MosaicSessionTest, AddFlushWritesEveryTileOnceWithEvents) {
   EXPECT_EQ(session->Flush(), 0);
 }
 
+// Issue 24: with write_weights each tile gets its blend-weight raster beside it (what a
+// regional merge weighs this flight with): Σ of the keyframe weights, > 0 exactly where the
+// tile is opaque, larger where keyframes overlap than under one keyframe alone.
+TEST_F(MosaicSessionTest, WritesEachTilesBlendWeightWhenAsked) {
+  const std::string dir = testing::MakeTempDir("session_weights");
+  MosaicSession::Options options = SessionOptions(false);
+  options.write_weights = true;
+  MosaicSession session(dir, camera_, enu_, utm_.epsg(), TileGrid(), HeightGrid(), options);
+  std::vector<TileEvent> events;
+  session.AddTileListener([&](const TileEvent& e) { events.push_back(e); });
+  for (int k = 0; k < 3; ++k) ASSERT_EQ(session.AddKeyframe(k, frames_[k], poses_[k]).status, KeyframeReport::Status::kBlended);
+  session.Flush();
+  ASSERT_FALSE(events.empty());
+  double max_weight = 0, min_opaque_weight = 1e9;
+  for (const TileEvent& e : events) {
+    const std::string path = dir + "/weights/L" + std::to_string(e.tile.level) + "/" + std::to_string(e.tile.col) +
+                             "_" + std::to_string(e.tile.row) + ".tif";
+    ASSERT_TRUE(fs::exists(path)) << path;
+    const FloatRaster w = ReadFloatRaster(path);
+    ASSERT_EQ(w.values.size(), e.bgra.size());
+    EXPECT_EQ(w.grid.epsg, utm_.epsg());
+    cv::Mat alpha;
+    cv::extractChannel(e.bgra, alpha, 3);
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(w.values, &lo, &hi, nullptr, nullptr, alpha == 255);
+    if (cv::countNonZero(alpha == 255) > 0) min_opaque_weight = std::min(min_opaque_weight, lo);
+    max_weight = std::max(max_weight, hi);
+    if (cv::countNonZero(alpha == 0) > 0) {
+      cv::minMaxLoc(w.values, &lo, &hi, nullptr, nullptr, alpha == 0);
+      EXPECT_LE(hi, 1e-5) << path;
+    }
+  }
+  EXPECT_GT(min_opaque_weight, 0.0);
+  EXPECT_GT(max_weight, 1.2);  // two keyframes overlap (a single keyframe's weight is <= 1)
+}
+
 // Issue 4's re-blend: a keyframe blended with a pose 5 m off is corrected; exactly the tiles
 // under its old and new footprints are rewritten (events fire), others are untouched, and
 // the mosaic equals a fresh session built with the corrected pose.
