@@ -7,7 +7,7 @@
 #     slurmd, all started here with their own key, config, ports and spool under a temporary
 #     folder, stopped at the end), submits the same pipeline with scripts/slurm/submit.sh
 #     (flight array → dependent merge array → finish) and checks that every merged tile is
-#     byte for byte the local one.
+#     byte for byte what the same merge gives run locally on the cluster's sessions.
 # Skips (exit 77, ctest's SKIP_RETURN_CODE) with a message when Slurm or munge are absent.
 #
 #   scripts/slurm/test-slurm.sh [--local-only] [WORKDIR]
@@ -99,7 +99,8 @@ dd if=/dev/urandom of="$C/munge/munge.key" bs=1024 count=1 status=none
 chmod 711 "$C/munge"
 chmod 400 "$C/munge/munge.key"
 munged --foreground --force --key-file="$C/munge/munge.key" --socket="$C/munge/munge.sock" \
-  --pid-file="$C/munge/munged.pid" --log-file="$C/munge/munged.log" --seed-file="$C/munge/munge.seed" &
+  --pid-file="$C/munge/munged.pid" --log-file="$C/munge/munged.log" --seed-file="$C/munge/munge.seed" \
+  > "$C/munge/munged.out" 2>&1 &
 pids+=($!)
 host=$(hostname -s)
 port=$((17000 + RANDOM % 2000))
@@ -162,11 +163,21 @@ done
 (( done_ok )) || fail "jobs still queued after 900 s: $(squeue)"
 sregion="$WORK/slurm/region"
 [[ -f "$sregion/mosaic.tif" ]] || fail "no $sregion/mosaic.tif (logs in $sregion/logs: $(ls "$sregion/logs"))"
-# The same tiles, byte for byte.
-(cd "$region/tiles" && find . -name '*.tif' | sort) > "$WORK/local-tiles.txt"
+for i in 0 1 2; do
+  [[ -f "$WORK/slurm/session$i/.orthofuse-done" && -f "$WORK/slurm/session$i/mosaic.vrt" ]] ||
+    fail "the flight task $i did not finish its session (logs in $sregion/logs)"
+done
+# The same merge run locally, in one process, on the sessions the cluster made (`run` itself
+# is not bit-reproducible between processes, so the local sessions above may differ in the
+# last bits): every tile byte for byte the cluster's.
+check="$WORK/slurm-check"
+rm -rf "$check"
+"$ORTHOFUSE_BIN" merge "$WORK"/slurm/session{0,1,2} --out "$check" > "$WORK/slurm-check.log" 2>&1 ||
+  fail "local merge of the cluster's sessions (see $WORK/slurm-check.log)"
+(cd "$check/tiles" && find . -name '*.tif' | sort) > "$WORK/local-tiles.txt"
 (cd "$sregion/tiles" && find . -name '*.tif' | sort) > "$WORK/slurm-tiles.txt"
 cmp -s "$WORK/local-tiles.txt" "$WORK/slurm-tiles.txt" || fail "the tile sets differ (diff $WORK/local-tiles.txt $WORK/slurm-tiles.txt)"
 while read -r t; do
-  cmp -s "$region/tiles/$t" "$sregion/tiles/$t" || fail "tile $t differs between the local and the Slurm run"
+  cmp -s "$check/tiles/$t" "$sregion/tiles/$t" || fail "tile $t differs between the local and the Slurm merge"
 done < "$WORK/local-tiles.txt"
-echo "test-slurm: Slurm pipeline OK: $(wc -l < "$WORK/local-tiles.txt") tiles identical to the local run"
+echo "test-slurm: Slurm pipeline OK: $(wc -l < "$WORK/local-tiles.txt") tiles identical to the same merge run locally"
