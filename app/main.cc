@@ -184,6 +184,10 @@ int main(int argc, char** argv) {
                       "measure the flights' disagreement in their overlap before/after co-registration");
   merge_cmd->add_flag("--no-session-weights", merge_args.no_session_weights,
                       "blend by distance from the coverage edge even where sessions wrote weights/");
+  merge_cmd->add_option("--gcp", merge_args.gcp,
+                        "ground control points (OpenDroneMap gcp_list.txt; image_name: a georeferenced session "
+                        "mosaic in which the point was picked) pinning the whole region")
+      ->check(CLI::ExistingFile);
   merge_cmd->add_option("--bands", merge_args.bands, "multiband bands across flights (default blender.num_bands)")
       ->check(CLI::Range(1, 7));
   merge_cmd->add_option("--memory-mb", merge_args.memory_mb, "memory budget, MiB (tile cache = half)")

@@ -21,6 +21,7 @@ int RunMerge(const MergeArgs& args, const AppConfig& config) {
   options.reference = args.reference;
   options.reregister = args.reregister;
   options.use_session_weights = !args.no_session_weights;
+  options.gcp_file = args.gcp;
   int k = 0, n = 1;
   if (!args.tiles.empty()) ParseTileRange(args.tiles, &k, &n);
   if (args.finish && !args.tiles.empty()) throw InputError("--finish", "--finish and --tiles are separate steps");
@@ -34,6 +35,10 @@ int RunMerge(const MergeArgs& args, const AppConfig& config) {
                 s.region_from_session.BriefReport().c_str(), s.gain[2], s.gain[1], s.gain[0]);
     if (s.before_px >= 0) std::printf("; overlap %.2f px -> %.2f px (%d windows)", s.before_px, s.after_px, s.windows);
     std::printf("\n");
+  }
+  if (!plan.gcp_file.empty()) {
+    std::printf("merge: pinned to %d ground control points of %s: %s, RMS residual %.3f m\n", plan.gcp_points,
+                plan.gcp_file.c_str(), plan.gcp_correction.BriefReport().c_str(), plan.gcp_rms_m);
   }
   std::fflush(stdout);
   if (args.plan_only) return 0;

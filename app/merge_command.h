@@ -29,6 +29,7 @@ struct MergeArgs {
   bool no_session_weights = false;  // blend by coverage distance even when sessions wrote weights
   int bands = 0;              // 0 = config blender.num_bands
   int memory_mb = 256;
+  std::string gcp;            // gcp_list.txt (OpenDroneMap format, points picked in session mosaics)
 };
 int RunMerge(const MergeArgs& args, const AppConfig& config);
 

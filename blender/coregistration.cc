@@ -7,7 +7,17 @@
 #include <algorithm>
 #include <cmath>
 
+#include <gdal_priv.h>
+#include <ogr_spatialref.h>
+
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+
+#include "blender/gdal_env.h"
 #include "blender/raster_eval_metrics.h"
+#include "core/input_error.h"
 #include "core/median.h"
 
 namespace orthofuse {
@@ -173,6 +183,111 @@ SimilarityFit FitCorrection(const std::vector<OverlapShift>& shifts, double gsd_
   fit.used = static_cast<int>(kept.size());
   fit.median_residual_px = Median(kept);
   return fit;
+}
+
+std::vector<GcpObservation> ReadGcpList(const std::string& path, int epsg) {
+  namespace fs = std::filesystem;
+  EnsureGdalRegistered();
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "cannot open the GCP file");
+  std::string line;
+  int n = 0;
+  std::string crs_text;
+  while (crs_text.empty() && std::getline(in, line)) {
+    ++n;
+    const size_t b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos || line[b] == '#') continue;
+    crs_text = line.substr(b, line.find_last_not_of(" \t\r") - b + 1);
+  }
+  if (crs_text.empty()) throw InputError(path, "empty GCP file (the first line names the CRS)");
+  OGRSpatialReference from, to;
+  if (from.SetFromUserInput(crs_text == "WGS84" ? "EPSG:4326" : crs_text.c_str()) != OGRERR_NONE) {
+    throw InputError(InputLocation{path, n}, "unknown coordinate system \"" + crs_text + "\"");
+  }
+  if (to.importFromEPSG(epsg) != OGRERR_NONE) throw InputError(path, "unknown region EPSG " + std::to_string(epsg));
+  from.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  to.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  std::unique_ptr<OGRCoordinateTransformation> ct(OGRCreateCoordinateTransformation(&from, &to));
+  if (!ct) throw InputError(InputLocation{path, n}, "no transformation from \"" + crs_text + "\" to EPSG:" + std::to_string(epsg));
+  const fs::path base = fs::absolute(path).parent_path();
+  std::vector<GcpObservation> out;
+  while (std::getline(in, line)) {
+    ++n;
+    const size_t b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos || line[b] == '#') continue;
+    std::istringstream ss(line);
+    double gx, gy, gz, ix, iy;
+    std::string image, name;
+    if (!(ss >> gx >> gy >> gz >> ix >> iy >> image)) {
+      throw InputError(InputLocation{path, n}, "expected 'geo_x geo_y geo_z im_x im_y image_name [gcp_name]'");
+    }
+    ss >> name;
+    GcpObservation o;
+    o.line = n;
+    o.name = name.empty() ? "line " + std::to_string(n) : name;
+    double x = gx, y = gy, z = gz;
+    if (!ct->Transform(1, &x, &y, &z)) throw InputError(InputLocation{path, n}, "cannot transform the coordinates");
+    o.true_m = Eigen::Vector2d(x, y);
+    const fs::path raster = fs::path(image).is_absolute() ? fs::path(image) : base / image;
+    std::error_code ec;
+    o.raster = fs::weakly_canonical(raster, ec).string();
+    std::unique_ptr<GDALDataset> ds(GDALDataset::Open(o.raster.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
+    if (!ds) {
+      throw InputError(InputLocation{path, n}, "image " + image + " is not a raster GDAL opens (the image must be a "
+                                               "georeferenced mosaic, e.g. SESSION/mosaic.tif; photos are not supported)");
+    }
+    double gt[6];
+    if (ds->GetGeoTransform(gt) != CE_None) throw InputError(InputLocation{path, n}, "image " + image + " has no geotransform");
+    const OGRSpatialReference* srs = ds->GetSpatialRef();
+    const char* code = srs != nullptr ? srs->GetAuthorityCode(nullptr) : nullptr;
+    if (code == nullptr || std::atoi(code) != epsg) {
+      throw InputError(InputLocation{path, n}, "image " + image + " is not in the region's EPSG:" + std::to_string(epsg));
+    }
+    o.shown_m = Eigen::Vector2d(gt[0] + ix * gt[1] + iy * gt[2], gt[3] + ix * gt[4] + iy * gt[5]);
+    out.push_back(o);
+  }
+  if (out.empty()) throw InputError(path, "no ground control point in the file");
+  return out;
+}
+
+Similarity2d FitPointCorrection(const std::vector<Eigen::Vector2d>& shown, const std::vector<Eigen::Vector2d>& truth,
+                                const Eigen::Vector2d& pivot, double* rms_m) {
+  Similarity2d c = Similarity2d::Identity(pivot);
+  const size_t n = shown.size();
+  if (n == 0) return c;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& p : shown) mean += p;
+  mean /= static_cast<double>(n);
+  double spread = 0;
+  for (const Eigen::Vector2d& p : shown) spread = std::max(spread, (p - mean).norm());
+  if (n >= 2 && spread > 1.0) {
+    Eigen::MatrixXd A(2 * n, 4);
+    Eigen::VectorXd y(2 * n);
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector2d p = shown[i] - pivot, q = truth[i] - pivot;
+      A.row(2 * i) << p.x(), -p.y(), 1, 0;
+      y(2 * i) = q.x();
+      A.row(2 * i + 1) << p.y(), p.x(), 0, 1;
+      y(2 * i + 1) = q.y();
+    }
+    const Eigen::Vector4d x = A.colPivHouseholderQr().solve(y);
+    c.a = x(0);
+    c.b = x(1);
+    c.tx = x(2);
+    c.ty = x(3);
+  } else {
+    Eigen::Vector2d d = Eigen::Vector2d::Zero();
+    for (size_t i = 0; i < n; ++i) d += truth[i] - shown[i];
+    d /= static_cast<double>(n);
+    c.tx = d.x();
+    c.ty = d.y();
+  }
+  if (rms_m != nullptr) {
+    double s = 0;
+    for (size_t i = 0; i < n; ++i) s += (c.Apply(shown[i]) - truth[i]).squaredNorm();
+    *rms_m = std::sqrt(s / static_cast<double>(n));
+  }
+  return c;
 }
 
 }  // namespace orthofuse

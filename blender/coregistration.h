@@ -69,4 +69,29 @@ struct SimilarityFit {
 SimilarityFit FitCorrection(const std::vector<OverlapShift>& shifts, double gsd_m, const Eigen::Vector2d& pivot,
                             double tile_size_m);
 
+// Ground control points in OpenDroneMap's gcp_list.txt format: the first line names the
+// CRS of the coordinates ("EPSG:32631", "WGS84" = longitude latitude, or a PROJ string),
+// then one observation per line: `geo_x geo_y geo_z im_x im_y image_name [gcp_name]`
+// ('#' lines and blank lines skipped). Here image_name (relative to the file, or absolute)
+// must be a georeferenced raster, e.g. a session's mosaic.tif or mosaic.vrt, in which the
+// point was picked: (im_x, im_y) its pixel coordinates (corner convention, as QGIS and ODM
+// give them). Raw photos or video frames are not supported.
+struct GcpObservation {
+  std::string name;              // gcp_name, or "line N"
+  Eigen::Vector2d true_m;        // geo_x, geo_y in the region CRS, metres
+  std::string raster;            // the raster's absolute path
+  Eigen::Vector2d shown_m;       // where the raster shows it, map metres (the raster's CRS)
+  int line = 0;
+};
+// Reads the file, converting the coordinates to `epsg`. Throws InputError naming the file
+// and line for a bad line, an unknown CRS, a raster that cannot be opened, has no
+// geotransform or another CRS than `epsg`.
+std::vector<GcpObservation> ReadGcpList(const std::string& path, int epsg);
+
+// The region-wide correction (region → true map metres) from points `shown` (region metres)
+// that should be at `truth`: a similarity (about `pivot`) from two or more points spread over
+// more than 1 m, else the mean translation. *rms_m: the RMS residual after it.
+Similarity2d FitPointCorrection(const std::vector<Eigen::Vector2d>& shown, const std::vector<Eigen::Vector2d>& truth,
+                                const Eigen::Vector2d& pivot, double* rms_m);
+
 }  // namespace orthofuse

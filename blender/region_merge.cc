@@ -294,6 +294,12 @@ const RegionPlan& RegionMerger::Plan() {
       existing.level = j.at("level").get<int>();
       existing.pivot = Eigen::Vector2d(j.at("pivot_x_m").get<double>(), j.at("pivot_y_m").get<double>());
       for (const json& s : j.at("sessions")) existing.sessions.push_back(SessionFromJson(s));
+      if (j.contains("gcp")) {
+        existing.gcp_file = j["gcp"].at("file").get<std::string>();
+        existing.gcp_points = j["gcp"].at("points").get<int>();
+        existing.gcp_rms_m = j["gcp"].at("rms_m").get<double>();
+        existing.gcp_correction = SimFromJson(j["gcp"].at("correction"));
+      }
       have_existing = true;
     } catch (const std::exception& e) {
       throw InputError(plan_path, std::string("cannot read the region plan: ") + e.what());
@@ -456,6 +462,47 @@ const RegionPlan& RegionMerger::Plan() {
     e.after_px = after.empty() ? -1 : Median(after);
     e.registered_to = names.empty() ? "gps (no textured overlap)" : names;
   }
+  // Ground control points: one similarity for the whole region, every session with it.
+  std::vector<char> record = is_new;  // sessions whose registration.json is (re)written
+  plan.gcp_file = existing.gcp_file;
+  plan.gcp_points = existing.gcp_points;
+  plan.gcp_rms_m = existing.gcp_rms_m;
+  plan.gcp_correction = existing.gcp_correction;
+  if (!m.options.gcp_file.empty() && (existing.gcp_file.empty() || m.options.reregister)) {
+    const std::vector<GcpObservation> gcps = ReadGcpList(m.options.gcp_file, plan.epsg);
+    std::vector<Eigen::Vector2d> shown, truth;
+    for (const GcpObservation& o : gcps) {
+      Eigen::Vector2d p = o.shown_m;
+      bool found = o.raster.rfind(region_dir_ + "/", 0) == 0;  // the region's own mosaic
+      for (size_t i = 0; i < m.mosaics.size() && !found; ++i) {
+        if (o.raster.rfind(m.mosaics[i]->dir() + "/", 0) == 0) {
+          p = plan.sessions[i].region_from_session.Apply(o.shown_m);
+          found = true;
+        }
+      }
+      if (!found) {
+        throw InputError(InputLocation{m.options.gcp_file, o.line},
+                         "image " + o.raster + " belongs to none of the sessions merged (nor to the region)");
+      }
+      shown.push_back(p);
+      truth.push_back(o.true_m);
+    }
+    double rms = 0;
+    const Similarity2d g = FitPointCorrection(shown, truth, plan.pivot, &rms);
+    for (size_t i = 0; i < m.mosaics.size(); ++i) {
+      plan.sessions[i].region_from_session = g.After(plan.sessions[i].region_from_session);
+      update_tiles(i);
+      record[i] = 1;
+    }
+    plan.gcp_file = fs::absolute(m.options.gcp_file).string();
+    plan.gcp_points = static_cast<int>(gcps.size());
+    plan.gcp_rms_m = rms;
+    plan.gcp_correction = g;
+    LOG(INFO) << "merge: pinned to " << gcps.size() << " ground control points: " << g.BriefReport() << ", RMS "
+              << rms << " m";
+  } else if (!m.options.gcp_file.empty()) {
+    LOG(INFO) << "merge: the region is already pinned to " << existing.gcp_file << " (--reregister to redo it)";
+  }
   // Gains of the new sessions against all others: per pair, mean colour of each in the
   // pixels both cover; least squares with a prior towards 1, sessions already placed fixed.
   if (m.options.gain_matching) {
@@ -542,7 +589,7 @@ const RegionPlan& RegionMerger::Plan() {
   json sessions = json::array();
   for (size_t i = 0; i < plan.sessions.size(); ++i) {
     sessions.push_back(SessionToJson(plan.sessions[i]));
-    if (!is_new[i]) continue;
+    if (!record[i]) continue;
     json rec = SessionToJson(plan.sessions[i]);
     rec["region"] = region_dir_;
     rec["epsg"] = plan.epsg;
@@ -554,7 +601,7 @@ const RegionPlan& RegionMerger::Plan() {
     LOG(INFO) << "merge: " << plan.sessions[i].name << ": " << plan.sessions[i].registered_to << ", "
               << plan.sessions[i].region_from_session.BriefReport();
   }
-  const json j{{"format", "orthofuse region 1"},
+  json j{{"format", "orthofuse region 1"},
                {"epsg", plan.epsg},
                {"level", plan.level},
                {"gsd_m", grid_.GsdM(plan.level)},
@@ -563,6 +610,10 @@ const RegionPlan& RegionMerger::Plan() {
                {"pivot_x_m", plan.pivot.x()},
                {"pivot_y_m", plan.pivot.y()},
                {"sessions", sessions}};
+  if (!plan.gcp_file.empty()) {
+    j["gcp"] = json{{"file", plan.gcp_file}, {"points", plan.gcp_points}, {"rms_m", plan.gcp_rms_m},
+                    {"correction", SimToJson(plan.gcp_correction)}};
+  }
   WriteTextAtomic(plan_path, j.dump(2) + "\n");
   m.planned = true;
   return plan;

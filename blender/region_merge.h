@@ -58,6 +58,10 @@ struct RegionMergeOptions {
   double min_gain = 0.7, max_gain = 1.4;
   double gain_prior_pixels = 5000;  // weight of the gain-1 prior, overlap pixels
   CoregOptions coreg;
+  // Ground control points (OpenDroneMap gcp_list.txt, picked in georeferenced session
+  // mosaics, see ReadGcpList): one similarity moving the whole co-registered region onto
+  // them, applied when the region is planned without one (or with reregister). "" = none.
+  std::string gcp_file;
   bool Check(std::string* reason) const;
 };
 
@@ -81,6 +85,10 @@ struct RegionPlan {
   std::string weights;  // "session" or "coverage"
   Eigen::Vector2d pivot{0, 0};
   std::vector<RegionSession> sessions;
+  std::string gcp_file;   // the GCPs the region is pinned to ("" = none)
+  int gcp_points = 0;
+  double gcp_rms_m = -1;  // RMS residual of the GCPs after the pinning
+  Similarity2d gcp_correction;
 };
 
 struct TileRangeSummary {

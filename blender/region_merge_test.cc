@@ -291,5 +291,65 @@ TEST(RegionMerge, FitsARotationWhenTheOverlapIsWide) {
   EXPECT_LT(merger.MeasureAgreement(true).median_px, 0.3);
 }
 
+// Three GCPs picked in the reference flight's tiles (ODM gcp_list.txt) pin the region: the
+// reference is 2 px east / 1 px south of the truth, B is registered onto it, and both end
+// where the truth is.
+TEST(RegionMerge, GroundControlPointsPinTheWholeRegion) {
+  const Flights& f = MakeFlights();
+  const std::string root = testing::MakeTempDir("gcp");
+  const cv::Point2d offset(2.0, 1.0);
+  const std::string a = WriteSession(root + "/flight_off", cv::Rect(0, 0, 1024, 1024), offset, 1.0);
+  const double g = 0.2;
+  std::string text = "EPSG:32631\n# geo_x geo_y geo_z im_x im_y image_name gcp_name\n";
+  int i = 0;
+  for (const cv::Point2d w : {cv::Point2d(200.5, 150.5), cv::Point2d(800.25, 300.5), cv::Point2d(400.5, 900.75)}) {
+    const cv::Point2d shown = w + offset;  // where A shows the point, world px (corner convention)
+    const int tc = static_cast<int>(shown.x) / 256, tr = static_cast<int>(shown.y) / 256;
+    const std::string tile = "flight_off/tiles/L2/" + std::to_string(kCol0 + tc) + "_" +
+                             std::to_string(-(kKeyRow0 + tr) - 1) + ".tif";
+    char line[512];
+    std::snprintf(line, sizeof(line), "%.4f %.4f 400.0 %.4f %.4f %s gcp%d\n", (kCol0 * 256 + w.x) * g,
+                  -(kKeyRow0 * 256.0 + w.y) * g, shown.x - tc * 256, shown.y - tr * 256, tile.c_str(), i++);
+    text += line;
+  }
+  const std::string gcp = testing::WriteFile(root + "/gcp_list.txt", text);
+  RegionMergeOptions options;
+  options.gcp_file = gcp;
+  const std::string region = testing::MakeTempDir("region_gcp");
+  RegionMerger merger(region, {a, f.b}, options);
+  const RegionPlan& plan = merger.Plan();
+  EXPECT_EQ(plan.gcp_points, 3);
+  EXPECT_LT(plan.gcp_rms_m, 0.01);
+  const Similarity2d& sa = plan.sessions[0].region_from_session;
+  const Similarity2d& sb = plan.sessions[1].region_from_session;
+  EXPECT_NEAR(sa.tx, -offset.x * g, 0.01) << sa.BriefReport();
+  EXPECT_NEAR(sa.ty, offset.y * g, 0.01) << sa.BriefReport();
+  EXPECT_NEAR(sb.tx, -3.6 * g, 0.02) << sb.BriefReport();
+  EXPECT_NEAR(sb.ty, -2.2 * g, 0.02) << sb.BriefReport();
+  // A tile of A alone now shows the world where it is.
+  const TileId t{kLevel, kCol0, -(kKeyRow0 + 1) - 1};
+  const cv::Mat tile = merger.MergeTile(t);
+  ASSERT_FALSE(tile.empty());
+  cv::Mat grey, truth_grey;
+  cv::cvtColor(tile, grey, cv::COLOR_BGRA2GRAY);
+  cv::cvtColor(WorldUnder(t), truth_grey, cv::COLOR_BGR2GRAY);
+  grey.convertTo(grey, CV_32F);
+  truth_grey.convertTo(truth_grey, CV_32F);
+  cv::Mat mask(256, 256, CV_8U, cv::Scalar(0));
+  mask(cv::Rect(8, 8, 240, 240)).setTo(255);
+  double response = 0;
+  const cv::Point2d d = MaskedPhaseShift(truth_grey, grey, mask, 256, &response);
+  EXPECT_LT(std::hypot(d.x, d.y), 0.1) << d;
+  // A broken line is named.
+  const std::string bad = testing::WriteFile(root + "/bad_gcp.txt", "EPSG:32631\n1 2 3\n");
+  options.gcp_file = bad;
+  try {
+    RegionMerger(testing::MakeTempDir("region_bad_gcp"), {a}, options).Plan();
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad_gcp.txt:2"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace orthofuse
