@@ -138,7 +138,8 @@ class MosaicSession {
     // Also write each tile's blend weight (Σ of the keyframe weights at every pixel, what the
     // multiband blender normalises by) as <session>/weights/L<l>/<c>_<r>.tif (Float32) beside
     // the tile, so that `orthofuse merge` can weigh this flight against others as the blender
-    // weighs keyframes (issue 24). Opt-in: ~1.5x the tiles' disk space and write time.
+    // weighs keyframes (issue 24). Opt-in: about as much disk again as the tiles (2.4 MB beside
+    // 2.0 MB on a 30 s simulated flight) and a Float32 GeoTIFF write per tile write.
     bool write_weights = false;
     // Returns false and says why (starting with the field name) when a value is invalid.
     bool Check(std::string* reason) const;
