@@ -1,13 +1,16 @@
 // `orthofuse merge`: sessions → one regional mosaic (plan, tile ranges, finish).
 #include "app/merge_command.h"
 
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
 
 #include "blender/region_merge.h"
-#include "core/input_error.h"
+#include "core/base/exit_codes.h"
+#include "core/base/input_error.h"
+#include "core/base/io_error.h"
 
 namespace orthofuse {
 
@@ -41,7 +44,7 @@ int RunMerge(const MergeArgs& args, const AppConfig& config) {
                 plan.gcp_file.c_str(), plan.gcp_correction.BriefReport().c_str(), plan.gcp_rms_m);
   }
   std::fflush(stdout);
-  if (args.plan_only) return 0;
+  if (args.plan_only) return kExitOk;
   if (args.agreement) {
     const AgreementReport before = merger.MeasureAgreement(false), after = merger.MeasureAgreement(true);
     std::printf("merge: flights agree in their overlap to %s without co-registration, %s with it\n",
@@ -51,7 +54,8 @@ int RunMerge(const MergeArgs& args, const AppConfig& config) {
          << ",\n  \"before_p90_px\": " << before.p90_px << ",\n  \"after_median_px\": " << after.median_px
          << ",\n  \"after_p90_px\": " << after.p90_px << ",\n  \"windows\": " << after.windows
          << ",\n  \"pairs\": " << after.pairs << "\n}\n";
-    if (!json) throw InputError(merger.region_dir() + "/agreement.json", "write failed");
+    json.flush();
+    if (!json) throw IoError(merger.region_dir() + "/agreement.json", "write failed", errno);
   }
   if (!args.finish) {
     const TileRangeSummary s = merger.MergeRange(k, n);
@@ -65,7 +69,7 @@ int RunMerge(const MergeArgs& args, const AppConfig& config) {
                 merger.region_dir().c_str());
   }
   std::printf("merge: done in %.1f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  return 0;
+  return kExitOk;
 }
 
 }  // namespace orthofuse

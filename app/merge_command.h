@@ -3,7 +3,7 @@
 #include <string>
 #include <vector>
 
-#include "app/app_config.h"
+#include "app/pipeline/app_config.h"
 
 namespace orthofuse {
 

@@ -16,9 +16,9 @@
 #include <sstream>
 
 #include "blender/gdal_env.h"
-#include "blender/raster_eval_metrics.h"
-#include "core/input_error.h"
-#include "core/median.h"
+#include "blender/image_shift.h"
+#include "core/base/input_error.h"
+#include "core/base/median.h"
 
 namespace orthofuse {
 

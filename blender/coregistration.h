@@ -4,7 +4,7 @@
 // by its own GPS error (the mosaic's absolute offset is the GPS log's flight-mean error), so
 // two flights over the same ground disagree by about a metre. Here the overlap is matched
 // image to image, one window per region tile that both cover (phase correlation refined by
-// Lucas-Kanade, blender/raster_eval_metrics.h), and a 2-D similarity (or a translation when
+// Lucas-Kanade, blender/image_shift.h), and a 2-D similarity (or a translation when
 // the overlap is too narrow to fix a rotation) is fitted robustly to the shifts.
 //
 //   std::vector<OverlapShift> d = MeasureOverlapShifts(ref, 0, s_ref, flight, 1, s_flight,

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -24,8 +25,9 @@
 
 #include "blender/mosaic_export.h"
 #include "blender/tile_writer.h"
-#include "core/input_error.h"
-#include "core/median.h"
+#include "core/base/input_error.h"
+#include "core/base/io_error.h"
+#include "core/base/median.h"
 
 namespace orthofuse {
 namespace fs = std::filesystem;
@@ -48,11 +50,11 @@ void WriteTextAtomic(const std::string& path, const std::string& text) {
     std::ofstream out(tmp, std::ios::trunc);
     out << text;
     out.flush();
-    if (!out) throw InputError(path, "cannot write the file (disk full or not writable?)");
+    if (!out) throw IoError(path, "write failed", errno);
   }
   std::error_code ec;
   fs::rename(tmp, path, ec);
-  if (ec) throw InputError(path, "cannot rename " + tmp + " into place: " + ec.message());
+  if (ec) throw IoError(path, "cannot rename " + tmp + " into place: " + ec.message());
 }
 
 // An exclusive flock(2) for the object's lifetime (works across hosts on NFSv4 / Lustre).
@@ -60,10 +62,11 @@ class FileLock {
  public:
   explicit FileLock(const std::string& path) {
     fd_ = ::open(path.c_str(), O_RDWR | O_CREAT, 0644);
-    if (fd_ < 0) throw InputError(path, "cannot open the lock file");
+    if (fd_ < 0) throw IoError(path, "cannot open the lock file", errno);
     if (::flock(fd_, LOCK_EX) != 0) {
+      const int error_number = errno;
       ::close(fd_);
-      throw InputError(path, "cannot lock the file");
+      throw IoError(path, "cannot lock the file", error_number);
     }
   }
   ~FileLock() {
@@ -240,7 +243,7 @@ RegionMerger::RegionMerger(const std::string& region_dir, const std::vector<std:
   if (!options.Check(&reason)) throw std::invalid_argument("merge options: " + reason);
   std::error_code ec;
   fs::create_directories(region_dir, ec);
-  if (!fs::is_directory(region_dir, ec)) throw InputError(region_dir, "cannot create the region folder");
+  if (!fs::is_directory(region_dir, ec)) throw IoError(region_dir, "cannot create the region folder: " + ec.message());
   region_dir_ = fs::weakly_canonical(fs::absolute(region_dir), ec).string();
   while (region_dir_.size() > 1 && region_dir_.back() == '/') region_dir_.pop_back();
   impl_->options = options;
@@ -488,17 +491,17 @@ const RegionPlan& RegionMerger::Plan() {
       truth.push_back(o.true_m);
     }
     double rms = 0;
-    const Similarity2d g = FitPointCorrection(shown, truth, plan.pivot, &rms);
+    const Similarity2d pin = FitPointCorrection(shown, truth, plan.pivot, &rms);
     for (size_t i = 0; i < m.mosaics.size(); ++i) {
-      plan.sessions[i].region_from_session = g.After(plan.sessions[i].region_from_session);
+      plan.sessions[i].region_from_session = pin.After(plan.sessions[i].region_from_session);
       update_tiles(i);
       record[i] = 1;
     }
     plan.gcp_file = fs::absolute(m.options.gcp_file).string();
     plan.gcp_points = static_cast<int>(gcps.size());
     plan.gcp_rms_m = rms;
-    plan.gcp_correction = g;
-    LOG(INFO) << "merge: pinned to " << gcps.size() << " ground control points: " << g.BriefReport() << ", RMS "
+    plan.gcp_correction = pin;
+    LOG(INFO) << "merge: pinned to " << gcps.size() << " ground control points: " << pin.BriefReport() << ", RMS "
               << rms << " m";
   } else if (!m.options.gcp_file.empty()) {
     LOG(INFO) << "merge: the region is already pinned to " << existing.gcp_file << " (--reregister to redo it)";

@@ -115,7 +115,9 @@ struct AgreementReport {
 class RegionMerger {
  public:
   // Opens (creates) REGION. `session_dirs` may be empty when region.json already names them.
-  // Throws InputError on a bad folder, std::invalid_argument on bad options.
+  // Throws InputError on a bad folder, std::invalid_argument on bad options. Every step
+  // throws IoError (core/base/io_error.h) when a file of REGION cannot be created, written,
+  // renamed or locked.
   RegionMerger(const std::string& region_dir, const std::vector<std::string>& session_dirs,
                const RegionMergeOptions& options, const TileGrid& grid = TileGrid());
   ~RegionMerger();

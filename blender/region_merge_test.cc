@@ -11,9 +11,9 @@
 #include <map>
 
 #include "blender/geotiff_io.h"
-#include "blender/raster_eval_metrics.h"
+#include "blender/image_shift.h"
 #include "blender/tile_writer.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "tests/testing.h"
 
 namespace orthofuse {

@@ -11,7 +11,7 @@
 #include <system_error>
 
 #include "blender/geotiff_io.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace fs = std::filesystem;
