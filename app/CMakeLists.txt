@@ -5,8 +5,8 @@ add_subdirectory(eval)
 add_subdirectory(pipeline)
 
 add_executable(orthofuse
-  config_command.cc console_events.cc gps_synth_command.cc info_command.cc main.cc render_command.cc
-  run_command.cc slam_command.cc view_events.cc)
+  config_command.cc console_events.cc gps_synth_command.cc info_command.cc main.cc merge_command.cc
+  render_command.cc run_command.cc slam_command.cc view_events.cc)
 target_link_libraries(orthofuse PRIVATE orthofuse_pipeline orthofuse_sim orthofuse_eval orthofuse_render
                       CLI11::CLI11)
 orthofuse_set_warnings(orthofuse)
@@ -27,3 +27,12 @@ endif()
 # executable and into its test, which links pipeline + render (+ sim for a tiny real run).
 orthofuse_add_test(NAME app/view_events SRCS view_events.cc view_events_test.cc
                    LINK orthofuse_pipeline orthofuse_render orthofuse_sim TIMEOUT 600)
+# The cluster scripts (issue 24): the local pipeline always (three short simulated flights,
+# parallel tile ranges, finish, a second pass that redoes nothing); the one-node Slurm cluster
+# where slurm-wlm and munge are installed (skipped otherwise).
+if(ORTHOFUSE_BUILD_TESTS)
+  add_test(NAME scripts/slurm-local COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test-slurm.sh --local-only)
+  add_test(NAME scripts/slurm COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test-slurm.sh)
+  set_tests_properties(scripts/slurm-local scripts/slurm PROPERTIES
+    ENVIRONMENT "ORTHOFUSE_BIN=$<TARGET_FILE:orthofuse>" SKIP_RETURN_CODE 77 TIMEOUT 1800 RUN_SERIAL TRUE)
+endif()

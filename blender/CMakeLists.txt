@@ -18,10 +18,15 @@ orthofuse_add_library(
     mosaic_export.cc
     mosaic_session.cc
     height_grid_io.cc
+    region_sources.cc
+    image_shift.cc
+    coregistration.cc
+    region_merge.cc
   PUBLIC_LINK
     orthofuse_geometry
   PRIVATE_LINK
     GDAL::GDAL
+    nlohmann_json::nlohmann_json
 )
 # AVX2 row kernels of the blender, used when the CPU has AVX2 (checked at run time; the
 # build stays x86-64 baseline). -ffp-contract=off: no FMA, so the results are the same bits
@@ -48,3 +53,5 @@ orthofuse_add_test(NAME blender/gain_compensation SRCS gain_compensation_test.cc
 orthofuse_add_test(NAME blender/mosaic_session SRCS mosaic_session_test.cc LINK orthofuse_blender orthofuse_sim)
 # A HeightGrid from a DEM GeoTIFF (ellipsoidal heights → session ENU).
 orthofuse_add_test(NAME blender/height_grid_io SRCS height_grid_io_test.cc LINK orthofuse_blender GDAL::GDAL)
+# Many sessions into one regional mosaic: co-registration, gains, tile ranges, idempotence.
+orthofuse_add_test(NAME blender/region_merge SRCS region_merge_test.cc LINK orthofuse_blender GDAL::GDAL TIMEOUT 600)

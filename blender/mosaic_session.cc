@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <future>
 #include <limits>
 #include <stdexcept>
 
+#include "blender/geotiff_io.h"
 #include "core/base/input_error.h"
 
 namespace orthofuse {
@@ -390,6 +392,16 @@ int64_t MosaicSession::Flush() {
     TileEvent e;
     e.tile = GridTile(key);
     writer_->WriteTile(e.tile, bgra);  // throws InputError naming the file: pending_ kept
+    if (options_.write_weights) {
+      const MultibandTile* tile = blender_->FindTile(key.col, key.row);
+      if (tile != nullptr) {
+        const std::string dir = session_dir_ + "/weights/L" + std::to_string(e.tile.level);
+        std::error_code ec;
+        std::filesystem::create_directories(dir, ec);
+        WriteFloatGeoTiff(dir + "/" + std::to_string(e.tile.col) + "_" + std::to_string(e.tile.row) + ".tif",
+                          tile->WeightSum(), grid_.TileRaster(e.tile, writer_->epsg()));
+      }
+    }
     e.version = ++tile_versions_[e.tile];
     e.kind = e.version == 1 ? TileEvent::Kind::kWritten : TileEvent::Kind::kUpdated;
     e.path = writer_->TilePath(e.tile);
@@ -435,6 +447,7 @@ void LoadMosaicSessionOptions(const ConfigNode& section, MosaicSession::Options*
   section.Get("memory_budget_mb", &options->memory_budget_mb);
   section.Get("gain_compensation", &options->gain.enabled);
   section.Get("max_view_angle_deg", &options->ortho.max_view_angle_deg);
+  section.Get("write_weights", &options->write_weights);
   if (options->num_bands < 1 || options->num_bands > 8) section.Fail("num_bands", "must be in [1, 8], is " + std::to_string(options->num_bands));
   if (options->memory_budget_mb < 1) section.Fail("memory_budget_mb", "must be >= 1 MiB, is " + std::to_string(options->memory_budget_mb));
   const double angle = options->ortho.max_view_angle_deg;

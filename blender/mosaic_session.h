@@ -136,6 +136,12 @@ class MosaicSession {
     // Pending tiles are written every this many added keyframes (and on Flush()); 0 = only on
     // Flush(). >= 0.
     int flush_every_keyframes = 25;
+    // Also write each tile's blend weight (Σ of the keyframe weights at every pixel, what the
+    // multiband blender normalises by) as <session>/weights/L<l>/<c>_<r>.tif (Float32) beside
+    // the tile, so that `orthofuse merge` can weigh this flight against others as the blender
+    // weighs keyframes (issue 24). Opt-in: about as much disk again as the tiles (2.4 MB beside
+    // 2.0 MB on a 30 s simulated flight) and a Float32 GeoTIFF write per tile write.
+    bool write_weights = false;
     // Returns false and says why (starting with the field name) when a value is invalid.
     bool Check(std::string* reason) const;
   };
@@ -274,8 +280,8 @@ class MosaicSession {
 };
 
 // Reads the `blender` YAML section into `options`: num_bands, memory_budget_mb,
-// gain_compensation (gain.enabled) and max_view_angle_deg (ortho.max_view_angle_deg);
-// absent keys keep their values; an out-of-range value throws InputError naming the key.
+// gain_compensation (gain.enabled), max_view_angle_deg (ortho.max_view_angle_deg) and
+// write_weights; absent keys keep their values; an out-of-range value throws InputError naming the key.
 void LoadMosaicSessionOptions(const ConfigNode& section, MosaicSession::Options* options);
 
 }  // namespace orthofuse

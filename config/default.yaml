@@ -37,6 +37,9 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
                            # least recently used spill to SESSION/spill and come back on demand
   gain_compensation: true  # match each keyframe's exposure to the mosaic already under it
   max_view_angle_deg: 50.0 # clip rays farther than this from the ground normal, degrees (0, 85]
+  write_weights: false     # also write each tile's blend weight (SESSION/weights/L<l>/<c>_<r>.tif,
+                           # Float32) for `orthofuse merge`, which then weighs flights as the
+                           # blender weighs keyframes (else by distance from the coverage edge)
 
 pipeline:              # `orthofuse run`: when keyframes are blended, re-posed, left out
   settle_keyframes: 5        # a keyframe is blended once local BA has not moved it for this many new

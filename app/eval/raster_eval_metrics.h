@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "app/eval/raster_eval.h"
+#include "blender/image_shift.h"  // MaskedPhaseShift
 
 namespace orthofuse {
 
@@ -13,16 +14,6 @@ namespace orthofuse {
 // (CV_32FC1, grey levels 0..255) and a CV_8UC1 mask (non-zero = use the pixel). OpenCV only;
 // docs/evaluation.md has the formulas. Pure functions: thread-safe (they use OpenCV's
 // worker threads).
-
-// The shift of `moved` relative to `reference` in pixels: moved(x) ~ reference(x - shift),
-// i.e. where moved shows a feature minus where reference shows it (x right, y down).
-// Phase correlation (masked zero-mean, Hanning window) on the covered box at <= 512 px
-// (coarse), then on a central crop of side <= max_side_px at full resolution, then robust
-// Lucas-Kanade (Gauss-Newton, Cauchy weights, 1 px Gaussian pre-smoothing) on a central
-// <= 1024 px square for an unbiased subpixel value. *response: the last phase-correlation
-// peak response in [0, 1]. Zero shift and response for a mask smaller than 16x16.
-cv::Point2d MaskedPhaseShift(const cv::Mat& reference, const cv::Mat& moved, const cv::Mat& mask,
-                             int max_side_px, double* response);
 
 // Mean SSIM (Wang et al. 2004: Gaussian 11x11, sigma 1.5, K1 0.01, K2 0.03, L 255) over the
 // pixels whose whole 11x11 window lies inside `mask`. NaN when there is none.

@@ -45,6 +45,7 @@ TEST(AppConfig, DefaultYamlMatchesBuiltInDefaults) {
   EXPECT_EQ(file.blender.num_bands, built_in.blender.num_bands);
   EXPECT_EQ(file.blender.memory_budget_mb, built_in.blender.memory_budget_mb);
   EXPECT_EQ(file.blender.gain.enabled, built_in.blender.gain.enabled);
+  EXPECT_EQ(file.blender.write_weights, built_in.blender.write_weights);
   EXPECT_EQ(file.blender.ortho.max_view_angle_deg, built_in.blender.ortho.max_view_angle_deg);
   EXPECT_EQ(file.pipeline.max_keyframe_overlap, built_in.pipeline.max_keyframe_overlap);
   EXPECT_EQ(file.frames.reverse, built_in.frames.reverse);
@@ -91,6 +92,17 @@ TEST(AppConfig, RejectsUnknownKeysWrongTypesAndRanges) {
             "EPSG:32661, EPSG:32761; got 'EPSG:4326'");
   const std::string stride = ErrorOf("frames:\n  stride: 0\n");
   EXPECT_EQ(stride.rfind("c.yaml:2: key 'frames.stride': ", 0), 0u) << stride;
+}
+
+// blender.write_weights (issue 24's regional merge) goes through LoadMosaicSessionOptions
+// into MosaicSession::Options, which run and map pass on unchanged.
+TEST(AppConfig, BlenderWriteWeights) {
+  EXPECT_FALSE(DefaultAppConfig().blender.write_weights);
+  const std::string path = testing::WriteFile(testing::MakeTempDir("cfg") + "/c.yaml", "blender:\n  write_weights: true\n");
+  EXPECT_TRUE(LoadAppConfig(path).blender.write_weights);
+  const std::string bad = ErrorOf("blender:\n  write_weights: maybe\n");
+  EXPECT_NE(bad.find("c.yaml:2"), std::string::npos) << bad;
+  EXPECT_NE(bad.find("blender.write_weights"), std::string::npos) << bad;
 }
 
 TEST(AppConfig, MapCrs) {

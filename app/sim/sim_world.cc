@@ -81,10 +81,20 @@ Eigen::Vector2d BoundsHi(const SimulatedFlight& flight) {
   return hi;
 }
 
-// The world's half extent: everything the flight can see, plus the margin.
+// The world's half extent: everything the flight can see, plus the margin; or the fixed
+// world.half_extent_m, which must cover what the flight sees.
 Eigen::Vector2d HalfExtent(const SimScenario& s, const Eigen::Vector2d& lo, const Eigen::Vector2d& hi, double footprint) {
   Eigen::Vector2d half = lo.cwiseAbs().cwiseMax(hi.cwiseAbs()).array() + footprint + s.world.margin_m;
   if (s.world.heading_deg != 0) half.setConstant(half.norm());  // a rotated texture must still cover it
+  if (s.world.half_extent_m > 0) {
+    if (half.maxCoeff() - s.world.margin_m > s.world.half_extent_m) {
+      throw InputError("world.half_extent_m", "the flight sees ground up to " +
+                                                  std::to_string(half.maxCoeff() - s.world.margin_m) +
+                                                  " m from the origin, beyond half_extent_m = " +
+                                                  std::to_string(s.world.half_extent_m));
+    }
+    half.setConstant(s.world.half_extent_m);
+  }
   return half;
 }
 
