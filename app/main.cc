@@ -39,10 +39,7 @@ int Guarded(const std::function<int()>& job) {
   } catch (const std::bad_alloc& e) {
     std::cerr << "orthofuse: out of memory: " << e.what() << "\n";
     return orthofuse::kExitIoError;
-  } catch (const std::system_error& e) {
-    std::cerr << "orthofuse: I/O failure: " << e.what() << "\n";
-    return orthofuse::kExitIoError;
-  } catch (const std::ios_base::failure& e) {
+  } catch (const std::system_error& e) {  // std::ios_base::failure too
     std::cerr << "orthofuse: I/O failure: " << e.what() << "\n";
     return orthofuse::kExitIoError;
   } catch (const std::exception& e) {
