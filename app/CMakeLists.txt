@@ -11,6 +11,7 @@ orthofuse_add_library(
     input_summary.cc
     map_command.cc
     plot.cc
+    report_command.cc
     run_command.cc
     session_files.cc
     sim_flight.cc
@@ -23,7 +24,9 @@ orthofuse_add_library(
     slam_command.cc
   PUBLIC_LINK
     orthofuse_render
+    orthofuse_report
 )
+add_subdirectory(report)
 target_compile_definitions(orthofuse_app PRIVATE
   ORTHOFUSE_SOURCE_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 

@@ -8,6 +8,7 @@
 #include "app/commands.h"
 #include "app/eval_command.h"
 #include "app/map_command.h"
+#include "app/report_command.h"
 #include "app/run_command.h"
 #include "app/slam_command.h"
 #include "app/gps_synth_command.h"
@@ -166,12 +167,27 @@ int main(int argc, char** argv) {
   export_cmd->add_option("--xyz-format", export_args.xyz_format, "PNG or WEBP")
       ->check(CLI::IsMember({"PNG", "WEBP"}));
 
+  orthofuse::ReportArgs report_args;
+  CLI::App* report_cmd = app.add_subcommand(
+      "report", "write a session's report.html, map viewer (index.html) and stats.json figures");
+  report_cmd->add_option("session", report_args.session_dir, "session folder")->required()->check(CLI::ExistingDirectory);
+  orthofuse::ServeArgs serve_args;
+  CLI::App* serve_cmd = app.add_subcommand(
+      "serve", "serve a session (or a folder of sessions) over HTTP: the map viewer, live tiles");
+  serve_cmd->add_option("root", serve_args.root, "session folder or folder of sessions")->required()->check(CLI::ExistingDirectory);
+  serve_cmd->add_option("--port", serve_args.port, "TCP port (0: any free port)")->check(CLI::Range(0, 65535));
+  serve_cmd->add_option("--bind", serve_args.bind, "address to listen on (default: loopback only)");
+  serve_cmd->add_option("--seconds", serve_args.seconds, "stop after this long (default: until Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+
   CLI11_PARSE(app, argc, argv);
   FLAGS_v = verbosity;
   FLAGS_minloglevel = verbosity > 0 ? google::GLOG_INFO : google::GLOG_WARNING;
 
   return Guarded([&] {
     if (*config_cmd) return orthofuse::RunConfig(config_args);
+    if (*report_cmd) return orthofuse::RunReport(report_args);
+    if (*serve_cmd) return orthofuse::RunServe(serve_args);
     orthofuse::AppConfig config = config_file.empty() ? orthofuse::DefaultAppConfig()
                                                       : orthofuse::LoadAppConfig(config_file);
     if (map_stride > 0) config.frames.stride = map_stride;

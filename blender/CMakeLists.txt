@@ -19,6 +19,8 @@ orthofuse_add_library(
     mosaic_export.cc
     mosaic_session.cc
     height_grid_io.cc
+    session_products.cc
+    report_images.cc
   PUBLIC_LINK
     orthofuse_gps_sync
   PRIVATE_LINK
@@ -52,3 +54,5 @@ orthofuse_add_test(NAME blender/gain_compensation SRCS gain_compensation_test.cc
 orthofuse_add_test(NAME blender/mosaic_session SRCS mosaic_session_test.cc LINK orthofuse_blender orthofuse_render)
 # A HeightGrid from a DEM GeoTIFF (ellipsoidal heights → session ENU).
 orthofuse_add_test(NAME blender/height_grid_io SRCS height_grid_io_test.cc LINK orthofuse_blender GDAL::GDAL)
+# The session's by-products (dsm.tif, points.ply, track/footprints GeoJSON, report pictures).
+orthofuse_add_test(NAME blender/session_products SRCS session_products_test.cc LINK orthofuse_blender GDAL::GDAL)

@@ -13,9 +13,12 @@ find_package(exiv2 REQUIRED)
 find_package(glfw3 3.3 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
 pkg_check_modules(TINYXML2 REQUIRED IMPORTED_TARGET tinyxml2)
+# cpp-httplib: Debian builds it as a shared library (libcpp-httplib.so) with OpenSSL/zlib/brotli.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 # GeographicLib's Find module gives variables only; wrap them in a target.
 if(NOT TARGET GeographicLib::GeographicLib)
