@@ -46,3 +46,7 @@ orthofuse_add_test(NAME app/map SRCS map_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/eval_command SRCS eval_command_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/slam SRCS slam_test.cc LINK orthofuse_app TIMEOUT 600)
 orthofuse_add_test(NAME app/run SRCS run_test.cc LINK orthofuse_app TIMEOUT 600)
+# run's by-products (dsm.tif vs the truth DEM, points.ply, GeoJSON layers, stats.json) and its
+# report in headless Chromium (skipped without /usr/bin/chromium), on one hilly simulated flight.
+orthofuse_add_test(NAME app/run_products SRCS run_products_test.cc report/browser_check.cc
+  LINK orthofuse_app GDAL::GDAL TIMEOUT 900)

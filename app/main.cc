@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 
 #include <exception>
+#include <filesystem>
 #include <iostream>
 
 #include "app/commands.h"
@@ -208,7 +209,12 @@ int main(int argc, char** argv) {
       if (export_args.xyz_min_zoom >= 0 && export_args.xyz_max_zoom < export_args.xyz_min_zoom) {
         export_args.xyz_max_zoom = export_args.xyz_min_zoom;
       }
-      return orthofuse::RunExport(export_args);
+      const int rc = orthofuse::RunExport(export_args);
+      // The viewer learns of the new xyz/ zooms (report.html and index.html are rewritten).
+      if (rc == 0 && export_args.xyz_min_zoom >= 0 && std::filesystem::exists(export_args.session_dir + "/index.html")) {
+        orthofuse::WriteReportAfterRun(export_args.session_dir);
+      }
+      return rc;
     }
     return 1;
   });

@@ -25,6 +25,17 @@ int RunReport(const ReportArgs& args) {
   return 0;
 }
 
+void WriteReportAfterRun(const std::string& session_dir) {
+  try {
+    const ReportSummary r = WriteReport(session_dir);
+    std::printf("run: report %s (%zu sections, %d charts), map viewer %s\n", r.report_path.c_str(), r.sections.size(),
+                r.charts, r.viewer_path.c_str());
+  } catch (const std::exception& e) {
+    std::printf("run: warning: no report: %s\n", e.what());
+  }
+  std::fflush(stdout);
+}
+
 int RunServe(const ServeArgs& args) {
   // SIGINT/SIGTERM are blocked here (the server's threads inherit the mask) and awaited
   // with sigwait/sigtimedwait below: no handler, no polling.

@@ -12,6 +12,11 @@ struct ReportArgs {
 };
 int RunReport(const ReportArgs& args);
 
+// The report at the end of `run` (and `live`): WriteReport on the finished session, one line
+// saying where it is; a failure is printed as a warning (the session's other files stay), never
+// thrown.
+void WriteReportAfterRun(const std::string& session_dir);
+
 // `orthofuse serve SESSION|DIR [--port N] [--bind ADDR]`: serves a session (or a folder of
 // sessions) over HTTP (app/report/session_server.h) until SIGINT or SIGTERM (or for
 // `seconds` when > 0). Returns the exit code; throws InputError when it cannot listen.

@@ -18,6 +18,8 @@
 
 #include "app/footprint_coverage.h"
 #include "app/input_summary.h"
+#include "app/report/session_outputs.h"
+#include "app/report_command.h"
 #include "app/session_files.h"
 #include "blender/mosaic_session.h"
 #include "blender/tile_grid.h"
@@ -212,6 +214,41 @@ class Backend {
     if (!json) throw InputError(out_dir + "/sync.json", "write failed");
   }
 
+  // The by-products beside the mosaic (app/report/session_outputs.h): track.geojson,
+  // footprints.geojson, dsm.tif, points.ply, at the final georeference. Failures are warnings.
+  void WriteProducts(const std::string& out_dir) {
+    SessionOutputsInput in;
+    in.enu = enu_;
+    in.epsg = epsg_;
+    std::map<int, Sim3d> sims;
+    {
+      std::lock_guard<std::mutex> lock(sync_mutex_);
+      if (sync_->published().valid) sims = sync_->published().enu_from_local;
+      in.t_vg_s = sync_->published().valid ? sync_->published().t_vg_s : NAN;
+      const auto& samples = sync_->track().samples();
+      for (size_t i = 0; i < samples.size(); ++i) {
+        in.fixes.push_back({NsToSeconds(samples[i].t_g_ns), samples[i].p_in_enu, sync_->track().usable(i), -1.0});
+      }
+    }
+    for (const auto& [id, k] : keyframes_) {
+      const auto s = sims.find(k.map_id);
+      if (s == sims.end()) continue;
+      const Rigid3d pose = s->second.TransformPose(k.local);
+      in.keyframes.push_back({id, NsToSeconds(k.t_ns), k.map_id, pose.translation});
+      for (const Eigen::Vector3d& p : k.points) in.points_in_enu.push_back(s->second * p);
+      if (k.in_mosaic) {
+        FootprintRecord f{id, NsToSeconds(k.t_ns), k.order, k.map_id, ImageFootprint(k.enu)};
+        if (f.ring_in_enu.size() >= 3) in.footprints.push_back(std::move(f));
+      }
+    }
+    std::sort(in.footprints.begin(), in.footprints.end(), [](const auto& a, const auto& b) { return a.order < b.order; });
+    const SessionOutputsSummary r = WriteSessionOutputs(in, out_dir);
+    std::string written;
+    for (const std::string& w : r.written) written += " " + w;
+    std::printf("run: products:%s\n", written.c_str());
+    for (const std::string& w : r.warnings) std::printf("run: warning: %s\n", w.c_str());
+  }
+
   std::string Report() const {
     std::string s;
     {
@@ -251,6 +288,7 @@ class Backend {
     bool tried = false;  // AddKeyframe was called (and rejected unless in_mosaic)
     bool culled = false;
     bool points_in_ground = false;
+    int order = -1;      // 0-based order of its first blend (footprints.geojson)
   };
 
   // Brings the mosaic up to date after a keyframe message (`new_keyframe`: a new one, else
@@ -326,6 +364,7 @@ class Backend {
         k.in_mosaic = r.status == KeyframeReport::Status::kBlended;
         k.enu = enu_pose;
         if (k.in_mosaic) {
+          k.order = static_cast<int>(blended_);
           k.image.release();  // the session keeps its own copy for re-blends
           if (coverage_) coverage_->Add(GroundFootprint(enu_pose));
           last_moved_.erase(id);
@@ -384,6 +423,27 @@ class Backend {
       corners.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
     }
     return corners;
+  }
+
+  // The whole image's ground footprint at `enu_pose` (as blended: on the ground plane, rays
+  // past the view-angle clip left out): 4 samples per image side, ENU.
+  std::vector<Eigen::Vector3d> ImageFootprint(const Rigid3d& enu_pose) const {
+    const GroundPlane& plane = ground_.fallback();
+    const double cos_clip = std::cos(config_.blender.max_view_angle_deg * M_PI / 180.0);
+    const double w = camera_.width() - 1.0, h = camera_.height() - 1.0;
+    std::vector<Eigen::Vector2d> border;
+    for (int i = 0; i < 4; ++i) border.emplace_back(w * i / 4.0, 0.0);
+    for (int i = 0; i < 4; ++i) border.emplace_back(w, h * i / 4.0);
+    for (int i = 0; i < 4; ++i) border.emplace_back(w * (4 - i) / 4.0, h);
+    for (int i = 0; i < 4; ++i) border.emplace_back(0.0, h * (4 - i) / 4.0);
+    std::vector<Eigen::Vector3d> ring;
+    for (const Eigen::Vector2d& px : border) {
+      const Eigen::Vector3d ray = (enu_pose.rotation * camera_.Unproject(px)).normalized();
+      Eigen::Vector3d p;
+      if (-plane.normal_in_enu.dot(ray) < cos_clip || !plane.Intersect(enu_pose.translation, ray, &p)) continue;
+      ring.push_back(p);
+    }
+    return ring;
   }
 
   // True if more than max_keyframe_overlap of keyframe `id`'s footprint at `enu_pose` is
@@ -613,6 +673,8 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
     const int64_t n = AlignPhotos(args, config, *summary.camera, log, enu, &backend);
     backend.Finish();
     backend.WriteOutputs(args.out_dir);
+    backend.WriteProducts(args.out_dir);
+    WriteReportAfterRun(args.out_dir);
     const double wall = Seconds(t0, Clock::now());
     std::printf("run: %s\nrun: %lld photos in %.1f s, %lld in the mosaic\n", backend.Report().c_str(),
                 static_cast<long long>(n), wall, static_cast<long long>(backend.keyframes_in_mosaic()));
@@ -668,6 +730,8 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
   if (!backend_error.empty()) throw InputError(args.out_dir, "back end: " + backend_error);
   backend.Finish();
   backend.WriteOutputs(args.out_dir);
+  backend.WriteProducts(args.out_dir);
+  WriteReportAfterRun(args.out_dir);
   const SlamStats stats = slam.Stats();
   const double wall = Seconds(t0, Clock::now());
   std::printf("run: %s\n%s\nrun: %lld frames in %.1f s (%.1f frames/s end to end), %lld keyframes in the mosaic\n",

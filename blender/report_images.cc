@@ -5,12 +5,14 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <initializer_list>
 #include <stdexcept>
 
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -128,6 +130,44 @@ OverviewPng WriteOverviewPng(const std::string& raster_path, const std::string& 
   return o;
 }
 
+std::vector<std::array<uint8_t, 3>> SampleRasterColours(const std::string& raster_path,
+                                                        const std::vector<Eigen::Vector3d>& points_in_enu,
+                                                        const LocalEnu& enu, std::array<uint8_t, 3> fallback) {
+  GDALDatasetUniquePtr src = OpenRaster(raster_path);
+  const OGRSpatialReference* srs = src->GetSpatialRef();
+  const char* code = srs != nullptr ? srs->GetAuthorityCode(nullptr) : nullptr;
+  if (code == nullptr) throw InputError(raster_path, "the raster has no EPSG code");
+  std::unique_ptr<MapProjection> projection;
+  try {
+    projection = MapProjectionFromEpsg(std::atoi(code));
+  } catch (const std::invalid_argument& e) {
+    throw InputError(raster_path, e.what());
+  }
+  double gt[6];
+  if (src->GetGeoTransform(gt) != CE_None || gt[2] != 0 || gt[4] != 0) throw InputError(raster_path, "not a north-up raster");
+  const int w = src->GetRasterXSize(), h = src->GetRasterYSize();
+  const int bands = std::min(4, src->GetRasterCount());
+  if (bands < 3) throw InputError(raster_path, "not an RGB raster");
+  int band_list[4] = {1, 2, 3, 4};
+  std::vector<std::array<uint8_t, 3>> out(points_in_enu.size(), fallback);
+  for (size_t i = 0; i < points_in_enu.size(); ++i) {
+    if (!points_in_enu[i].allFinite()) continue;
+    const Geodetic g = enu.Reverse(points_in_enu[i]);
+    Eigen::Vector2d en;
+    if (!projection->TryForward(LatLon{g.lat_deg, g.lon_deg}, &en)) continue;
+    const int col = static_cast<int>(std::floor((en.x() - gt[0]) / gt[1]));
+    const int row = static_cast<int>(std::floor((en.y() - gt[3]) / gt[5]));
+    if (col < 0 || row < 0 || col >= w || row >= h) continue;
+    uint8_t px[4] = {0, 0, 0, 255};
+    if (src->RasterIO(GF_Read, col, row, 1, 1, px, 1, 1, GDT_Byte, bands, band_list, bands, bands, 1, nullptr) != CE_None) {
+      throw InputError(raster_path, std::string("cannot read: ") + CPLGetLastErrorMsg());
+    }
+    if (bands == 4 && px[3] == 0) continue;
+    out[i] = {px[0], px[1], px[2]};
+  }
+  return out;
+}
+
 std::string RenderWebTilePng(const std::string& session_dir, int z, int x, int y) {
   if (z < 0 || z > 24 || x < 0 || y < 0 || x >= (1 << z) || y >= (1 << z)) {
     throw std::invalid_argument("no web tile " + std::to_string(z) + "/" + std::to_string(x) + "/" + std::to_string(y));
@@ -142,8 +182,8 @@ std::string RenderWebTilePng(const std::string& session_dir, int z, int x, int y
   std::snprintf(te[1], 32, "%.6f", y_max - size);
   std::snprintf(te[2], 32, "%.6f", x_min + size);
   std::snprintf(te[3], 32, "%.6f", y_max);
-  for (const char* a : {"-of", "MEM", "-t_srs", "EPSG:3857", "-te", te[0], te[1], te[2], te[3], "-ts", "256", "256",
-                        "-r", "bilinear"}) {
+  for (const char* a : std::initializer_list<const char*>{"-of", "MEM", "-t_srs", "EPSG:3857", "-te", te[0], te[1], te[2],
+                                                        te[3], "-ts", "256", "256", "-r", "bilinear"}) {
     args.AddString(a);
   }
   GDALWarpAppOptions* options = GDALWarpAppOptionsNew(args.List(), nullptr);

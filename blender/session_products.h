@@ -129,6 +129,14 @@ struct OverviewPng {
 // longer side at most `max_px` pixels (never upsampled), averaging.
 OverviewPng WriteOverviewPng(const std::string& raster_path, const std::string& png_path, int max_px);
 
+// The RGB of a north-up RGB(A) raster with an EPSG code (e.g. SESSION/mosaic.vrt) under each
+// point (nearest pixel; the point's map position in the raster's CRS), `fallback` where the
+// raster has no pixel there (outside it, or alpha 0). For colouring points.ply. Throws
+// InputError naming the raster when it cannot be opened or has no EPSG code.
+std::vector<std::array<uint8_t, 3>> SampleRasterColours(const std::string& raster_path,
+                                                        const std::vector<Eigen::Vector3d>& points_in_enu,
+                                                        const LocalEnu& enu, std::array<uint8_t, 3> fallback);
+
 // One XYZ web tile (EPSG:3857, 256 px, y from the north) of SESSION/mosaic.vrt as PNG bytes,
 // rendered on demand (bilinear), or "" when the tile holds no mosaic pixel. For `orthofuse
 // serve` during live, before any `export --xyz`. Opens its own datasets: thread-safe.

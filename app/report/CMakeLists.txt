@@ -8,6 +8,7 @@ orthofuse_add_library(
     report_sections_map.cc
     session_data.cc
     session_figures.cc
+    session_outputs.cc
     session_server.cc
     viewer.cc
   PUBLIC_LINK
@@ -24,5 +25,5 @@ orthofuse_add_test(NAME app/report_server SRCS session_server_test.cc report_fix
   LINK orthofuse_report PkgConfig::HTTPLIB)
 # The pages in headless Chromium (skips without /usr/bin/chromium): no script errors, every
 # section, charts drawn; the viewer showing the mosaic from `serve`. Screenshots under docs/img/.
-orthofuse_add_test(NAME app/report_browser SRCS report_browser_test.cc report_fixture.cc
+orthofuse_add_test(NAME app/report_browser SRCS report_browser_test.cc report_fixture.cc browser_check.cc
   LINK orthofuse_report PkgConfig::HTTPLIB TIMEOUT 300)

@@ -11,6 +11,7 @@
 #include <regex>
 #include <sstream>
 
+#include "app/report/browser_check.h"
 #include "app/report/report.h"
 #include "app/report/report_fixture.h"
 #include "app/report/session_server.h"
@@ -20,49 +21,10 @@ namespace orthofuse {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr const char* kChromium = "/usr/bin/chromium";
-
-// Runs headless Chromium on `url` (stdout = the DOM after load with --dump-dom) with a time
-// budget; stderr (the console) into *console.
-std::string RunChromium(const std::string& url, const std::string& mode, const std::string& work, std::string* console) {
-  const std::string err = work + "/chromium.err";
-  const std::string cmd = "timeout 90 " + std::string(kChromium) +
-                          " --headless=new --no-sandbox --disable-gpu --no-first-run --hide-scrollbars"
-                          " --user-data-dir=" + work + "/profile --enable-logging=stderr --v=0"
-                          " --virtual-time-budget=8000 --window-size=1280,900 " + mode + " '" + url + "' 2>" + err;
-  std::string out;
-  if (FILE* p = popen(cmd.c_str(), "r")) {
-    std::array<char, 4096> buf;
-    size_t n;
-    while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-    pclose(p);
-  }
-  std::ifstream in(err);
-  std::ostringstream s;
-  s << in.rdbuf();
-  *console = s.str();
-  return out;
-}
-
-std::string BodyAttribute(const std::string& dom, const std::string& name) {
-  const std::regex re("<body[^>]*\\s" + name + "=\"([^\"]*)\"");
-  std::smatch m;
-  return std::regex_search(dom, m, re) ? m[1].str() : "";
-}
-
-// Console lines that report a script error (Chromium logs them as CONSOLE ... or "Uncaught").
-std::vector<std::string> ConsoleErrors(const std::string& console) {
-  std::vector<std::string> errors;
-  std::istringstream in(console);
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.find("Uncaught") != std::string::npos || (line.find(":CONSOLE") != std::string::npos &&
-                                                       line.find("ERROR:CONSOLE") != std::string::npos)) {
-      errors.push_back(line);
-    }
-  }
-  return errors;
-}
+using testing::BodyAttribute;
+using testing::ConsoleErrors;
+using testing::kChromium;
+using testing::RunChromium;
 
 void KeepScreenshot(const std::string& png, const std::string& name) {
   if (const char* keep = std::getenv("ORTHOFUSE_SCREENSHOT_DIR")) fs::copy_file(png, fs::path(keep) / name, fs::copy_options::overwrite_existing);

@@ -45,11 +45,13 @@ json BarChart(const std::vector<std::string>& labels, const std::vector<double>&
 }
 
 void AddLeftOut(const SessionData& s, ReportPage* page) {
-  const json& left = JsonAt<json>(s.stats, "keyframes/left_out", json());
-  if (!left.is_object() || left.empty()) return;
-  std::vector<std::vector<std::string>> rows;
-  for (const auto& [why, n] : left.items()) rows.push_back({HtmlEscape(why), "<span class=num>" + HtmlEscape(n.dump()) + "</span>"});
-  page->Table({"left out of the mosaic because", "keyframes"}, rows);
+  for (const char* what : {"keyframes", "photos"}) {
+    const json left = JsonAt<json>(s.stats, std::string(what) + "/left_out", json());
+    if (!left.is_object() || left.empty()) continue;
+    std::vector<std::vector<std::string>> rows;
+    for (const auto& [why, n] : left.items()) rows.push_back({HtmlEscape(why), "<span class=num>" + HtmlEscape(n.dump()) + "</span>"});
+    page->Table({"left out of the mosaic because", what}, rows);
+  }
 }
 
 void AddTiming(const SessionData& s, ReportPage* page) {
@@ -76,17 +78,24 @@ void AddSummarySection(const SessionData& s, const ReportFigures& f, ReportPage*
   const double area = f.coverage.area_m2;
   page->KeyValues({
       {"input", Text(s.stats, "input") + " (" + Text(s.stats, "kind") + ")"},
-      {"camera", Text(s.stats, "camera/text") + "<br><span class=note>rule: " + Text(s.stats, "camera/rule") + "</span>"},
-      {"GPS", Text(s.stats, "gps/path") + " (" + Text(s.stats, "gps/format") + ", " + Text(s.stats, "gps/fixes") + " fixes)"},
+      {"camera", (s.stats.contains("camera") || s.camera_text.empty() ? Text(s.stats, "camera/text") : HtmlEscape(s.camera_text)) +
+                     "<br><span class=note>rule: " + Text(s.stats, "camera/rule") + "</span>"},
+      {"GPS", s.stats.contains("gps") ? Text(s.stats, "gps/path") + " (" + Text(s.stats, "gps/format") + ", " + Text(s.stats, "gps/fixes") + " fixes)"
+                                      : Text(s.sync, "fixes_total") + " fixes (sync.json)"},
       {"duration", FormatValue(DurationS(s), 1, "s") + " of video"},
       {"area covered", area > 0 ? FormatValue(area / 1e4, 2, "ha") + " (" + FormatValue(area / 1e6, 3, "km²") + ")" : "–"},
-      {"GSD", FormatValue(Num(s.stats, "gsd_m") * 100, 1, "cm/px") + ", tile level " + Text(s.stats, "level") +
-                  ", EPSG:" + Text(s.stats, "epsg")},
+      {"GSD", FormatValue(100 * (s.stats.contains("gsd_m") ? Num(s.stats, "gsd_m") : (f.has_overview ? f.overview.gsd_m : NAN)), 1, "cm/px") +
+                  ", tile level " + (s.stats.contains("level") ? Text(s.stats, "level") : s.tiles.empty() ? "–" : std::to_string(s.tiles.rbegin()->first)) +
+                  ", EPSG:" + (s.stats.contains("epsg") ? Text(s.stats, "epsg") : f.has_overview && f.overview.epsg ? std::to_string(f.overview.epsg) : "–")},
       {"frames", "read " + Text(s.stats, "frames/read") + ", processed " + Text(s.stats, "frames/processed") +
                      ", dropped " + Text(s.stats, "frames/dropped")},
-      {"keyframes", "total " + Text(s.stats, "keyframes/total") + ", in the mosaic " +
-                        Text(s.stats, "keyframes/in_mosaic") + " (keyframes.csv: " + std::to_string(s.keyframes.size()) +
-                        ", footprints: " + std::to_string(s.footprints.size()) + ")"},
+      {"keyframes", (s.stats.contains("keyframes") ? "total " + Text(s.stats, "keyframes/total") + ", in the mosaic " +
+                                                         Text(s.stats, "keyframes/in_mosaic") + " "
+                                                   : std::string()) +
+                        "(keyframes.csv: " + std::to_string(s.keyframes.size()) + " georeferenced, footprints.geojson: " +
+                        std::to_string(s.footprints.size()) + " blended)"},
+      {"photos", s.stats.contains("photos") ? "read " + Text(s.stats, "photos/read") + ", aligned " + Text(s.stats, "photos/aligned")
+                                            : std::string("–")},
       {"total time", FormatValue(Num(s.stats, "timing_s/total"), 1, "s")},
       {"peak memory", FormatValue(Num(s.stats, "peak_rss_mb"), 0, "MB") + " (peak RSS)"},
   });

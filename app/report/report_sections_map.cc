@@ -172,9 +172,33 @@ void AddProductsSection(const SessionData& s, const ReportFigures& f, ReportPage
                     HtmlEscape(what), there ? FormatValue(fs::file_size(s.dir + "/" + name, ec) / 1024.0, 1, "KiB") : "–"});
   }
   page->Table({"file", "what", "size"}, rows);
+  const json& dsm = JsonAt<json>(s.stats, "products/dsm", json());
+  const json& pts = JsonAt<json>(s.stats, "products/points", json());
+  std::vector<std::pair<std::string, std::string>> kv;
+  if (dsm.is_object()) {
+    kv.push_back({"dsm.tif", FormatValue(JsonAt<double>(dsm, "cell_m", NAN), 1, "m") + " cells, " +
+                                 std::to_string(JsonAt<int>(dsm, "width_px", 0)) + " × " + std::to_string(JsonAt<int>(dsm, "height_px", 0)) +
+                                 " px, EPSG:" + std::to_string(JsonAt<int>(dsm, "epsg", 0)) + ", " +
+                                 std::to_string(JsonAt<int64_t>(dsm, "cells_known", 0)) + " cells known (median of ≥ " +
+                                 std::to_string(JsonAt<int>(dsm, "min_points_per_cell", 0)) + " points), heights " +
+                                 FormatValue(JsonAt<double>(dsm, "height_min_m", NAN), 1) + " … " +
+                                 FormatValue(JsonAt<double>(dsm, "height_max_m", NAN), 1, "m") + " above the WGS84 ellipsoid, nodata " +
+                                 FormatValue(JsonAt<double>(dsm, "nodata", NAN), 0)});
+  }
+  if (pts.is_object()) {
+    kv.push_back({"points.ply", std::to_string(JsonAt<int64_t>(pts, "count", 0)) + " points (" +
+                                    std::to_string(JsonAt<int64_t>(pts, "observations", 0)) + " observations merged per " +
+                                    FormatValue(JsonAt<double>(pts, "voxel_m", NAN), 2, "m") + " voxel), EPSG:" +
+                                    std::to_string(JsonAt<int>(pts, "epsg", 0)) + " minus offset E " +
+                                    FormatValue(JsonAt<double>(pts, "offset_e_m", NAN), 0) + " m, N " +
+                                    FormatValue(JsonAt<double>(pts, "offset_n_m", NAN), 0) + " m; colour: " +
+                                    HtmlEscape(JsonAt<std::string>(pts, "colour", "–"))});
+  }
+  if (!kv.empty()) page->KeyValues(kv);
   if (f.has_hillshade) {
-    page->Image("report/hillshade.png", "Hillshade of dsm.tif (" + HtmlEscape(JsonAt<std::string>(s.stats, "dsm/resolution", "")) +
-                                            "sun from the north-west, 45°; transparent: no height).", 800);
+    const std::string res = JsonAt<std::string>(s.stats, "products/dsm/resolution", "");
+    page->Image("report/hillshade.png", "Hillshade of dsm.tif (" + (res.empty() ? std::string() : res + ", ") +
+                                            "heights × 2, sun from the north-west at 45°; transparent: no height).", 800);
   } else {
     page->Note("No dsm.tif: no hillshade.");
   }

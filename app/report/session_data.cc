@@ -1,10 +1,12 @@
 #include "app/report/session_data.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include "core/camera_io.h"
 #include "core/input_error.h"
 #include "core/text.h"
 
@@ -68,11 +70,11 @@ class Csv {
   }
   double Number(const std::vector<std::string>& f, int column) const {
     if (column < 0) return -1;
-    if (column >= static_cast<int>(f.size())) throw InputError(InputLocation{path_, line_ + 1}, "too few fields");
+    if (column >= static_cast<int>(f.size())) throw InputError(InputLocation{path_, line_}, "too few fields");
     try {
       return std::stod(Trim(f[column]));
     } catch (const std::exception&) {
-      throw InputError(InputLocation{path_, line_ + 1}, "not a number: '" + f[column] + "'");
+      throw InputError(InputLocation{path_, line_}, "not a number: '" + f[column] + "'");
     }
   }
 
@@ -80,7 +82,7 @@ class Csv {
   std::string path_;
   std::istringstream in_;
   std::map<std::string, int> columns_;
-  int64_t line_ = 1;
+  int64_t line_ = 1;  // the line of the row Next() returned last (1: the header)
 };
 
 void ReadKeyframes(const std::string& path, const std::string& text, SessionData* data) {
@@ -181,6 +183,10 @@ void ReadTiles(const std::string& dir, SessionData* data) {
     const std::string name = z.path().filename().string();
     if (z.is_directory() && !name.empty() && std::all_of(name.begin(), name.end(), ::isdigit)) {
       data->xyz_zooms.push_back(std::stoi(name));
+      for (auto it = fs::recursive_directory_iterator(z.path(), ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+        if (it->path().extension() == ".webp") data->xyz_ext = "webp";
+        if (it->is_regular_file(ec)) break;
+      }
     }
   }
   std::sort(data->xyz_zooms.begin(), data->xyz_zooms.end());
@@ -205,6 +211,16 @@ SessionData ReadSessionData(const std::string& dir) {
   else data.missing.push_back("keyframes.csv");
   if (ReadText(dir + "/frames.csv", &text)) ReadFrames(dir + "/frames.csv", text, &data);
   else data.missing.push_back("frames.csv");
+  if (fs::is_regular_file(dir + "/camera.yaml", ec)) {
+    const Camera c = LoadCameraYaml(dir + "/camera.yaml");  // throws InputError naming the file and key
+    char line[256];
+    std::snprintf(line, sizeof(line), "%s %d x %d px, fx %.1f fy %.1f px, cx %.1f cy %.1f", ToString(c.model()), c.width(),
+                  c.height(), c.fx(), c.fy(), c.cx(), c.cy());
+    data.camera_text = line;
+    if (!c.name().empty()) data.camera_text += " (" + c.name() + ")";
+  } else {
+    data.missing.push_back("camera.yaml");
+  }
   ReadTiles(dir, &data);
   data.has_vrt = fs::is_regular_file(dir + "/mosaic.vrt", ec);
   data.has_cog = fs::is_regular_file(dir + "/mosaic.tif", ec);

@@ -1,7 +1,7 @@
 #pragma once
 
 // What a session folder holds, read for the report (app/report/report.h) and the viewer:
-// stats.json, sync.json, eval.json (nlohmann::json, null when absent), keyframes.csv,
+// stats.json, sync.json, eval.json (nlohmann::json, null when absent), camera.yaml, keyframes.csv,
 // frames.csv, footprints.geojson, track.geojson, and the tiles under tiles/L<l>/. Every file is
 // optional: what is missing stays empty and is named in `missing`; a file that is there but
 // broken throws InputError naming the file (and line or key). Single-threaded; no state.
@@ -64,10 +64,13 @@ struct SessionData {
   std::vector<FrameRow> frames;
   std::vector<FootprintRow> footprints;
   std::vector<FixRow> fixes;             // from track.geojson
+  std::string camera_text;               // camera.yaml in one line ("" when absent), e.g.
+                                         // "brown 1920 x 1080 px, fx 1400.0 fy 1400.0 px, cx 960.0 cy 540.0"
   nlohmann::json track_geojson, footprints_geojson;  // as read (for the viewer); null when absent
   std::map<int, TileLevelStats> tiles;   // by level
   bool has_vrt = false, has_cog = false, has_dsm = false, has_ply = false;
   std::vector<int> xyz_zooms;            // zoom folders under xyz/, ascending
+  std::string xyz_ext = "png";           // the web tiles' extension ("png" or "webp")
   std::vector<std::string> missing;      // session files not found, e.g. "frames.csv"
 };
 

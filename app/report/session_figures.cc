@@ -145,7 +145,8 @@ int FillResiduals(const std::vector<KeyframeRow>& keyframes, double t_vg_s, doub
   for (FixRow& f : *fixes) {
     if (f.residual_m >= 0) continue;
     const double t = f.t_g_s - t_vg_s;
-    const auto it = std::upper_bound(k.begin(), k.end(), t, [](double v, const KeyframeRow& r) { return v < r.t_v_s; });
+    auto it = std::upper_bound(k.begin(), k.end(), t, [](double v, const KeyframeRow& r) { return v < r.t_v_s; });
+    if (it == k.end() && t == k.back().t_v_s) --it;  // at the last keyframe exactly
     if (it == k.begin() || it == k.end()) continue;
     const KeyframeRow& a = *(it - 1);
     const KeyframeRow& b = *it;

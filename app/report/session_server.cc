@@ -1,9 +1,9 @@
 #include "app/report/session_server.h"
 
 #include <glog/logging.h>
-#include <httplib.h>
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -11,6 +11,8 @@
 #include "app/report/report_page.h"
 #include "blender/session_products.h"
 #include "core/input_error.h"
+// Last: httplib pulls in <resolv.h>, whose _res macro breaks Eigen headers included after it.
+#include <httplib.h>
 
 namespace orthofuse {
 namespace {
@@ -138,6 +140,8 @@ int SessionServer::Start() {
   port_ = options_.port == 0 ? s.bind_to_any_port(options_.bind) : (s.bind_to_port(options_.bind, options_.port) ? options_.port : -1);
   if (port_ <= 0) throw InputError(options_.root, "serve: cannot listen on " + options_.bind + ":" + std::to_string(options_.port));
   thread_ = std::thread([this] { impl_->server.listen_after_bind(); });
+  // httplib's stop() before listen_after_bind has begun would be lost: wait until it runs.
+  for (int i = 0; i < 2000 && !impl_->server.is_running(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   LOG(INFO) << "serving " << root << " on http://" << options_.bind << ":" << port_ << "/";
   return port_;
 }

@@ -1,7 +1,6 @@
 #include "app/report/session_server.h"
 
 #include <gtest/gtest.h>
-#include <httplib.h>
 
 #include <chrono>
 #include <filesystem>
@@ -14,6 +13,8 @@
 #include "core/input_error.h"
 #include "gps_sync/geodesy.h"
 #include "tests/testing.h"
+// Last: httplib pulls in <resolv.h>, whose _res macro breaks Eigen headers included after it.
+#include <httplib.h>
 
 namespace orthofuse {
 namespace {

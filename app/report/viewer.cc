@@ -27,7 +27,8 @@ constexpr const char* kViewerScript = R"(
   var served = location.protocol === 'http:' || location.protocol === 'https:';
   var tiles = null;
   if (S.xyz || served) {
-    var url = 'xyz/{z}/{x}/{y}.png';
+    var ext = S.xyz ? S.xyz.ext : 'png';
+    var url = 'xyz/{z}/{x}/{y}.' + ext;
     tiles = L.tileLayer(url, {
       minZoom: 0, maxZoom: 24, bounds: S.bounds,
       minNativeZoom: S.xyz ? S.xyz.min : 0, maxNativeZoom: S.xyz ? S.xyz.max : S.native_zoom,
@@ -70,7 +71,7 @@ constexpr const char* kViewerScript = R"(
     var version = null;
     setInterval(function () {
       fetch('tiles-version').then(function (r) { return r.json(); }).then(function (v) {
-        if (version !== null && v.version !== version) tiles.setUrl('xyz/{z}/{x}/{y}.png?v=' + v.version);
+        if (version !== null && v.version !== version) tiles.setUrl(url + '?v=' + v.version);
         version = v.version;
       }).catch(function () {});
     }, 2000);
@@ -161,7 +162,7 @@ std::string WriteViewer(const SessionData& s, const OverviewPng& overview, bool 
   AddLayerBounds(session["footprints"], &b);
   if (b.empty()) b.Add(0, 0);
   session["bounds"] = b.ToJson();
-  session["xyz"] = s.xyz_zooms.empty() ? json(nullptr) : json({{"min", s.xyz_zooms.front()}, {"max", s.xyz_zooms.back()}});
+  session["xyz"] = s.xyz_zooms.empty() ? json(nullptr) : json({{"min", s.xyz_zooms.front()}, {"max", s.xyz_zooms.back()}, {"ext", s.xyz_ext}});
   // The web zoom whose pixel is no larger than the mosaic's: 156543 m/px · cos(lat) / 2^z.
   const double gsd = has_overview && overview.gsd_m > 0 ? overview.gsd_m : 0.05;
   const double lat = 0.5 * (b.s + b.n) * M_PI / 180.0;
