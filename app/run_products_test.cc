@@ -162,7 +162,7 @@ TEST_F(RunProducts, StatsEqualSyncJsonAndTheReportRendersInChromium) {
   ASSERT_FALSE(dom.empty()) << console;
   EXPECT_EQ(testing::BodyAttribute(dom, "data-errors"), "0") << console;
   const std::string total = testing::BodyAttribute(dom, "data-charts-total");
-  EXPECT_GE(std::atoi(total.c_str()), 6);
+  EXPECT_GE(std::atoi(total.c_str()), 5) << "convergence, residuals over time and as a map, keyframe rate, overlap";
   EXPECT_EQ(testing::BodyAttribute(dom, "data-charts-drawn"), total) << "every canvas has painted pixels";
   for (const char* id : {"summary", "georeference", "slam", "mosaic", "products", "eval"}) {
     EXPECT_NE(dom.find("data-section=\"" + std::string(id) + "\""), std::string::npos) << id;

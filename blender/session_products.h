@@ -25,7 +25,7 @@ namespace orthofuse {
 
 struct DsmOptions {
   double cell_m = 2.0;         // DSM pixel edge in map (UTM) metres, (0, 1000]
-  int min_points = 2;          // points a cell needs for a height (else nodata), >= 1
+  int min_points = 3;          // points a cell needs for a height (else nodata), >= 1; 3: a median, not a mean of 2
   double margin_m = 0.0;       // extra border around the points' extent, metres, >= 0
   double nodata = -9999.0;     // the band's nodata value, written where no height is known
   int max_size_px = 16384;     // the larger raster side may not exceed this, [16, 65536]

@@ -142,7 +142,12 @@ void AddSimTable(const json& sims, ReportPage* page) {
 void AddConvergence(const SessionData& s, ReportPage* page, json* stats) {
   const json& history = JsonAt<json>(s.sync, "history", json::array());
   std::vector<std::pair<double, double>> t, lo, hi;
+  int invalid = 0;
   for (size_t i = 0; i < history.size(); ++i) {
+    if (!JsonAt<bool>(history[i], "valid", true)) {  // a failed estimate has no t_vg
+      ++invalid;
+      continue;
+    }
     const double x = JsonAt<double>(history[i], "keyframes_used", static_cast<double>(i));
     const double v = JsonAt<double>(history[i], "t_vg_s", NAN), sigma = JsonAt<double>(history[i], "t_vg_sigma_s", NAN);
     t.emplace_back(x, v);
@@ -152,6 +157,7 @@ void AddConvergence(const SessionData& s, ReportPage* page, json* stats) {
     }
   }
   (*stats)["estimates"] = history.size();
+  (*stats)["estimates_valid"] = history.size() - invalid;
   if (t.empty()) {
     page->Note("No history of estimates in sync.json: no convergence chart.");
     return;
@@ -162,14 +168,15 @@ void AddConvergence(const SessionData& s, ReportPage* page, json* stats) {
   sets[2]["borderDash"] = {4, 3};
   page->Chart("chart-tvg", ChartConfig("line", "keyframes used by the estimate", "t_vg (s)", sets),
               "Convergence of the clock offset t_vg = t_g − t_v over the flight: each estimate of sync.json's history, "
-              "against the keyframes it used, with its 1σ band.");
+              "against the keyframes it used, with its 1σ band" +
+                  (invalid > 0 ? " (" + std::to_string(invalid) + " estimates without a result left out)." : std::string(".")));
 }
 
 // Residuals over time and as a map.
 void AddResiduals(const SessionData& s, const ReportFigures& f, ReportPage* page, json* stats) {
   std::vector<std::pair<double, double>> used, rejected;
   const double t_vg = JsonAt<double>(s.sync, "t_vg_s", 0.0);
-  const double t0 = s.keyframes.empty() ? 0.0 : s.keyframes.front().t_v_s;
+  const double t0 = VideoT0(s);
   double sum2 = 0, max_r = 0;
   int n = 0;
   for (const FixRow& fix : s.fixes) {
@@ -193,7 +200,7 @@ void AddResiduals(const SessionData& s, const ReportFigures& f, ReportPage* page
              "): RMS " + FormatValue(n > 0 ? std::sqrt(sum2 / n) : NAN, 2, "m") + ", max " + FormatValue(max_r, 2, "m") +
              " over " + std::to_string(n) + " fixes used.");
   json sets = json::array({XyDataset("used", used, "#2ca02c"), XyDataset("rejected", rejected, "#d62728")});
-  page->Chart("chart-residual-time", ChartConfig("scatter", "video time since the first keyframe (s)", "residual (m)", sets),
+  page->Chart("chart-residual-time", ChartConfig("scatter", "video time since the first frame (s)", "residual (m)", sets),
               "GPS residual of each fix against the georeferenced SLAM track, over time.");
   // As a map: fixes east/north of the first keyframe, coloured by residual; the track as a line.
   if (s.keyframes.empty()) return;

@@ -22,6 +22,7 @@ int StateRank(const std::string& state) {
 }
 
 void AddStateChart(const SessionData& s, ReportPage* page) {
+  const double t0 = VideoT0(s);
   std::vector<std::string> states;
   for (const FrameRow& r : s.frames) {
     if (std::find(states.begin(), states.end(), r.state) == states.end()) states.push_back(r.state);
@@ -32,14 +33,14 @@ void AddStateChart(const SessionData& s, ReportPage* page) {
   for (size_t i = 0; i < s.frames.size(); ++i) {
     const bool change = i > 0 && (s.frames[i].state != s.frames[i - 1].state || s.frames[i].map_id != s.frames[i - 1].map_id);
     if (i % step != 0 && !change && i + 1 != s.frames.size()) continue;
-    data.push_back({{"x", s.frames[i].t_v_s}, {"y", s.frames[i].state}});
-    maps.push_back({{"x", s.frames[i].t_v_s}, {"y", s.frames[i].map_id}});
+    data.push_back({{"x", s.frames[i].t_v_s - t0}, {"y", s.frames[i].state}});
+    maps.push_back({{"x", s.frames[i].t_v_s - t0}, {"y", s.frames[i].map_id}});
   }
   json state_set = {{"label", "tracking state"}, {"data", data}, {"stepped", true}, {"borderColor", "#1f77b4"},
                     {"backgroundColor", "#1f77b4"}, {"pointRadius", 0}, {"borderWidth", 2}, {"yAxisID", "y"}};
   json map_set = {{"label", "map id"}, {"data", maps}, {"stepped", true}, {"borderColor", "#ff7f0e"},
                   {"backgroundColor", "#ff7f0e"}, {"pointRadius", 0}, {"borderWidth", 1.5}, {"yAxisID", "y2"}};
-  json config = ChartConfig("line", "video time (s)", "tracking state", json::array({state_set, map_set}));
+  json config = ChartConfig("line", "video time since the first frame (s)", "tracking state", json::array({state_set, map_set}));
   config["options"]["scales"]["y"]["type"] = "category";
   config["options"]["scales"]["y"]["labels"] = states;
   config["options"]["scales"]["y2"] = {{"type", "linear"}, {"position", "right"}, {"title", {{"display", true}, {"text", "map id"}}},
@@ -60,7 +61,7 @@ void AddSlamSection(const SessionData& s, const ReportFigures& f, ReportPage* pa
     frames_by_state[g.state] += g.frames;
     if (g.state == "lost") ++lost_episodes;
     if (g.state != "tracking") {
-      rows.push_back({HtmlEscape(g.state), FormatValue(g.t0_s, 2, "s") + " – " + FormatValue(g.t1_s, 2, "s"),
+      rows.push_back({HtmlEscape(g.state), FormatValue(g.t0_s - VideoT0(s), 2, "s") + " – " + FormatValue(g.t1_s - VideoT0(s), 2, "s"),
                       std::to_string(g.frames), std::to_string(g.map_id)});
     }
   }
@@ -73,26 +74,26 @@ void AddSlamSection(const SessionData& s, const ReportFigures& f, ReportPage* pa
     for (const auto& [state, n] : frames_by_state) counts += (counts.empty() ? "" : ", ") + HtmlEscape(state) + " " + std::to_string(n);
     page->Html(std::to_string(s.frames.size()) + " frames: " + counts + "; tracking lost " + std::to_string(lost_episodes) + " times.");
     AddStateChart(s, page);
-    if (!rows.empty()) page->Table({"state", "video time", "frames", "map"}, rows.size() > 50 ? decltype(rows)(rows.begin(), rows.begin() + 50) : rows);
+    if (!rows.empty()) page->Table({"state", "video time since the first frame", "frames", "map"}, rows.size() > 50 ? decltype(rows)(rows.begin(), rows.begin() + 50) : rows);
   }
   const auto bins = KeyframeRate(s.keyframes, f.keyframe_rate_bin_s);
   if (!bins.empty()) {
     std::vector<std::pair<double, double>> xy;
-    for (const auto& [t, n] : bins) xy.emplace_back(t, n / f.keyframe_rate_bin_s);
+    for (const auto& [t, n] : bins) xy.emplace_back(t - VideoT0(s), n / f.keyframe_rate_bin_s);
     json set = XyDataset("keyframes per second", xy, "#9467bd");
     set["stepped"] = true;
-    page->Chart("chart-keyframe-rate", ChartConfig("line", "video time (s)", "keyframes / s", json::array({set})),
+    page->Chart("chart-keyframe-rate", ChartConfig("line", "video time since the first frame (s)", "keyframes / s", json::array({set})),
                 "Keyframe rate (keyframes.csv, bins of " + FormatValue(f.keyframe_rate_bin_s, 0, "s") + ").", 240);
     (*stats)["keyframes_per_s"] = s.keyframes.size() / std::max(1e-9, bins.size() * f.keyframe_rate_bin_s);
   }
   std::vector<std::pair<double, double>> reproj;
   for (const FrameRow& r : s.frames) {
-    if (r.reproj_px >= 0) reproj.emplace_back(r.t_v_s, r.reproj_px);
+    if (r.reproj_px >= 0) reproj.emplace_back(r.t_v_s - VideoT0(s), r.reproj_px);
   }
   if (reproj.empty()) {
     page->Note("No reprojection error: frames.csv has no reproj_px column.");
   } else {
-    page->Chart("chart-reprojection", ChartConfig("line", "video time (s)", "reprojection error (px)",
+    page->Chart("chart-reprojection", ChartConfig("line", "video time since the first frame (s)", "reprojection error (px)",
                                                   json::array({XyDataset("mean reprojection error", reproj, "#8c564b")})),
                 "Mean reprojection error of the tracked points per frame (frames.csv reproj_px).", 240);
   }

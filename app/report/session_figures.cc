@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -107,6 +108,15 @@ cv::Mat CoverageImage(const CoverageGrid& grid, int max_count) {
     }
   }
   return bgra;
+}
+
+double VideoT0(const SessionData& s) {
+  double t0 = std::numeric_limits<double>::infinity();
+  for (const FrameRow& f : s.frames) t0 = std::min(t0, f.t_v_s);
+  if (!std::isfinite(t0)) {
+    for (const KeyframeRow& k : s.keyframes) t0 = std::min(t0, k.t_v_s);
+  }
+  return std::isfinite(t0) ? t0 : 0.0;
 }
 
 std::vector<std::pair<double, int>> KeyframeRate(const std::vector<KeyframeRow>& keyframes, double bin_s) {

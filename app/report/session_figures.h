@@ -38,6 +38,10 @@ CoverageGrid ComputeCoverage(const std::vector<FootprintRow>& footprints, double
 // OpenCV's VIRIDIS), transparent where no footprint is; one grid cell per pixel.
 cv::Mat CoverageImage(const CoverageGrid& grid, int max_count);
 
+// The report's zero of video time: the first frame of frames.csv, else the first keyframe,
+// else 0 (video clocks may count from the epoch: charts show seconds since this).
+double VideoT0(const SessionData& s);
+
 // Keyframes per bin of `bin_s` seconds of video time, from the first keyframe: {bin start s, count}.
 std::vector<std::pair<double, int>> KeyframeRate(const std::vector<KeyframeRow>& keyframes, double bin_s);
 

@@ -21,18 +21,21 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-// Automatic DSM cell: twice the mean point spacing over the points' horizontal bounding box,
-// rounded to 0.5 m, within [1, 20] m.
-double AutoDsmCell(const std::vector<Eigen::Vector3d>& points) {
-  if (points.size() < 2) return 2.0;
-  Eigen::Vector2d lo = points[0].head<2>(), hi = lo;
-  for (const Eigen::Vector3d& p : points) {
-    lo = lo.cwiseMin(p.head<2>());
-    hi = hi.cwiseMax(p.head<2>());
+// Automatic DSM cell: the smallest of 1, 1.5, 2, 3, 4, 5, 8, 10, 15, 20 m at which at least half
+// of the cells holding a point hold `min_points` (their median is then a median, not the mean
+// of two: on a hilly simulated flight, 2 m cells gave 1.13 m RMSE against the truth with 2
+// points a cell and 0.55 m with 3).
+double AutoDsmCell(const std::vector<Eigen::Vector3d>& points, int min_points) {
+  for (const double cell : {1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 8.0, 10.0, 15.0}) {
+    std::map<std::pair<int64_t, int64_t>, int> counts;
+    for (const Eigen::Vector3d& p : points) {
+      ++counts[{static_cast<int64_t>(std::floor(p.x() / cell)), static_cast<int64_t>(std::floor(p.y() / cell))}];
+    }
+    size_t full = 0;
+    for (const auto& [key, n] : counts) full += n >= min_points ? 1 : 0;
+    if (!counts.empty() && 2 * full >= counts.size()) return cell;
   }
-  const double area = std::max(1.0, (hi - lo).prod());
-  const double spacing = std::sqrt(area / static_cast<double>(points.size()));
-  return std::clamp(std::round(4.0 * spacing) / 2.0, 1.0, 20.0);
+  return 20.0;
 }
 
 }  // namespace
@@ -143,7 +146,7 @@ SessionOutputsSummary WriteSessionOutputs(const SessionOutputsInput& in, const s
   const std::vector<Eigen::Vector3d> points = MergePoints(in.points_in_enu, in.point_voxel_m);
   attempt("dsm.tif", [&] {
     DsmOptions options;
-    options.cell_m = in.dsm_cell_m > 0 ? in.dsm_cell_m : AutoDsmCell(points);
+    options.cell_m = in.dsm_cell_m > 0 ? in.dsm_cell_m : AutoDsmCell(points, options.min_points);
     const DsmSummary d = WriteDsm(points, in.enu, in.epsg, options, dir + "/dsm.tif");
     s.stats["dsm"] = {{"cell_m", d.cell_m}, {"width_px", d.width_px}, {"height_px", d.height_px}, {"epsg", d.epsg},
                       {"points_used", d.points_used}, {"cells_known", d.cells_known},

@@ -45,9 +45,9 @@ struct SessionOutputsSummary {
 
 // Writes the products into `dir` and merges their figures into dir/stats.json under
 // "products" (the file's other keys kept; created when absent). DSM cell when dsm_cell_m is 0:
-// twice the mean spacing of the merged points over their bounding box, rounded to 0.5 m,
-// within [1, 20] m, so that a cell holds a few points. Never throws for a product: failures
-// are in `warnings`.
+// the smallest of 1, 1.5, 2, 3, 4, 5, 8, 10, 15, 20 m at which half of the cells with a point
+// have DsmOptions::min_points (3), so that a cell's height is a real median. Never throws for
+// a product: failures are in `warnings`.
 SessionOutputsSummary WriteSessionOutputs(const SessionOutputsInput& in, const std::string& dir);
 
 // Fills the residual of each fix whose residual_m < 0: the horizontal distance (m) from the fix
