@@ -1,4 +1,5 @@
 // The report's raster pictures (blender/session_products.h): hillshade and overview PNGs.
+#include <gdal_alg.h>
 #include <gdal_priv.h>
 #include <gdal_utils.h>
 #include <ogr_spatialref.h>
@@ -47,8 +48,20 @@ void WritePng(const std::string& path, const cv::Mat& image) {
 
 }  // namespace
 
-void WriteHillshadePng(const std::string& dsm_path, const std::string& png_path, double z_factor) {
-  GDALDatasetUniquePtr dsm = OpenRaster(dsm_path);
+void WriteHillshadePng(const std::string& dsm_path, const std::string& png_path, double z_factor, int fill_cells,
+                       int min_width_px) {
+  GDALDatasetUniquePtr file = OpenRaster(dsm_path);
+  // A Float32 copy in memory: holes filled there when asked, the file stays as it is.
+  GDALDriver* mem = GetGDALDriverManager()->GetDriverByName("MEM");
+  GDALDatasetUniquePtr dsm(mem->CreateCopy("", file.get(), FALSE, nullptr, nullptr, nullptr));
+  if (!dsm) throw InputError(dsm_path, std::string("cannot copy into memory: ") + CPLGetLastErrorMsg());
+  int has_nodata = 0;
+  const double nodata = dsm->GetRasterBand(1)->GetNoDataValue(&has_nodata);
+  if (fill_cells > 0 && has_nodata &&
+      GDALFillNodata(GDALRasterBand::ToHandle(dsm->GetRasterBand(1)), nullptr, fill_cells, 0, 0, nullptr, nullptr,
+                     nullptr) != CE_None) {
+    throw InputError(dsm_path, std::string("cannot fill the holes: ") + CPLGetLastErrorMsg());
+  }
   CPLStringList args;
   for (const std::string& a : {std::string("-of"), std::string("MEM"), std::string("-z"), std::to_string(z_factor),
                                std::string("-compute_edges")}) {
@@ -67,17 +80,20 @@ void WriteHillshadePng(const std::string& dsm_path, const std::string& png_path,
       dsm->GetRasterBand(1)->RasterIO(GF_Read, 0, 0, w, h, heights.data, w, h, GDT_Float32, 0, 0, nullptr) != CE_None) {
     throw InputError(dsm_path, std::string("cannot read: ") + CPLGetLastErrorMsg());
   }
-  int has_nodata = 0;
-  const double nodata = dsm->GetRasterBand(1)->GetNoDataValue(&has_nodata);
-  cv::Mat bgra(h, w, CV_8UC4);
+  cv::Mat alpha(h, w, CV_8U);
   for (int r = 0; r < h; ++r) {
     for (int c = 0; c < w; ++c) {
       const float z = heights.at<float>(r, c);
-      const bool known = std::isfinite(z) && !(has_nodata && z == static_cast<float>(nodata));
-      const uint8_t g = grey.at<uint8_t>(r, c);
-      bgra.at<cv::Vec4b>(r, c) = cv::Vec4b(g, g, g, known ? 255 : 0);
+      alpha.at<uint8_t>(r, c) = std::isfinite(z) && !(has_nodata && z == static_cast<float>(nodata)) ? 255 : 0;
     }
   }
+  if (min_width_px > w) {
+    const cv::Size size(min_width_px, static_cast<int>(std::lround(static_cast<double>(h) * min_width_px / w)));
+    cv::resize(grey, grey, size, 0, 0, cv::INTER_LINEAR);
+    cv::resize(alpha, alpha, size, 0, 0, cv::INTER_NEAREST);
+  }
+  cv::Mat bgra;
+  cv::merge(std::vector<cv::Mat>{grey, grey, grey, alpha}, bgra);
   WritePng(png_path, bgra);
 }
 

@@ -113,8 +113,12 @@ void WriteFootprintsGeoJson(const std::vector<FootprintRecord>& footprints, cons
 
 // Writes a PNG hillshade (8-bit grey + alpha, transparent where the DSM has no value) of a
 // single-band DSM GeoTIFF, GDAL's hillshade (azimuth 315, altitude 45); `z_factor` scales
-// heights (2 exaggerates gentle relief). Throws InputError naming the file on failure.
-void WriteHillshadePng(const std::string& dsm_path, const std::string& png_path, double z_factor = 1.0);
+// heights (2 exaggerates gentle relief). For a picture of a sparse DSM, `fill_cells` > 0 first
+// fills holes up to that many cells from their known neighbours (GDALFillNodata, on a copy in
+// memory; the file is not changed), and `min_width_px` > 0 enlarges the picture (bilinear,
+// alpha nearest) to at least that width. Throws InputError naming the file on failure.
+void WriteHillshadePng(const std::string& dsm_path, const std::string& png_path, double z_factor = 1.0,
+                       int fill_cells = 0, int min_width_px = 0);
 
 // What WriteOverviewPng wrote: its size and the raster's extent in its CRS.
 struct OverviewPng {

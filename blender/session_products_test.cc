@@ -93,6 +93,15 @@ TEST(SessionProducts, DsmMatchesTheSurfaceWithinItsNoise) {
   cv::Mat alpha;
   cv::extractChannel(shade, alpha, 3);
   EXPECT_EQ(cv::countNonZero(alpha), known);
+  // For the report: holes filled (more cells opaque), enlarged to 600 px; the file unchanged.
+  WriteHillshadePng(dir + "/dsm.tif", dir + "/hillshade-filled.png", 2.0, 4, 600);
+  const cv::Mat filled = cv::imread(dir + "/hillshade-filled.png", cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(filled.type(), CV_8UC4);
+  EXPECT_EQ(filled.cols, 600);
+  cv::extractChannel(filled, alpha, 3);
+  EXPECT_GT(cv::countNonZero(alpha) * static_cast<double>(r.values.cols * r.values.cols) / (600.0 * 600.0), known);
+  EXPECT_EQ(cv::countNonZero(ReadFloatRaster(dir + "/dsm.tif").values == r.values), r.values.rows * r.values.cols - unknown)
+      << "dsm.tif itself is not filled";
 }
 
 TEST(SessionProducts, DsmRejectsNoPointsAndBadOptions) {

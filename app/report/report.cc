@@ -53,6 +53,9 @@ void CopyAssets(const std::string& js_dir, const std::string& session_dir) {
   }
 }
 
+// Holes of the (sparse) DSM filled in the hillshade picture, cells.
+constexpr int kHillshadeFillCells = 4;
+
 ReportFigures ComputeFigures(SessionData* s, const ReportOptions& options) {
   ReportFigures f;
   f.keyframe_rate_bin_s = options.keyframe_rate_bin_s;
@@ -69,7 +72,7 @@ ReportFigures ComputeFigures(SessionData* s, const ReportOptions& options) {
     f.has_coverage_png = cv::imwrite(pictures + "/coverage.png", CoverageImage(f.coverage, 10));
   }
   if (s->has_dsm) {
-    WriteHillshadePng(s->dir + "/dsm.tif", pictures + "/hillshade.png", 2.0);
+    WriteHillshadePng(s->dir + "/dsm.tif", pictures + "/hillshade.png", 2.0, kHillshadeFillCells, 800);
     f.has_hillshade = true;
   }
   f.residuals_computed = FillResiduals(s->keyframes, JsonAt<double>(s->sync, "t_vg_s", NAN), 5.0, &s->fixes);

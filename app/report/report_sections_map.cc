@@ -199,7 +199,8 @@ void AddProductsSection(const SessionData& s, const ReportFigures& f, ReportPage
   if (f.has_hillshade) {
     const std::string res = JsonAt<std::string>(s.stats, "products/dsm/resolution", "");
     page->Image("report/hillshade.png", "Hillshade of dsm.tif (" + (res.empty() ? std::string() : res + ", ") +
-                                            "heights × 2, sun from the north-west at 45°; transparent: no height).", 800);
+                                            "heights × 2, sun from the north-west at 45°, holes up to 4 cells filled for the picture; "
+                                            "transparent: no height).", 800);
   } else {
     page->Note("No dsm.tif: no hillshade.");
   }
