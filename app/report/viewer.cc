@@ -20,7 +20,7 @@ constexpr const char* kViewerScript = R"(
   var S = ORTHOFUSE_SESSION;
   var body = document.body;
   var loaded = 0, errors = 0;
-  var map = L.map('map', { maxZoom: 24 });
+  var map = L.map('map', { maxZoom: 24, zoomSnap: 0.25 });
   var overlays = {};
   var only_mosaic = /[?&]only=mosaic/.test(location.search);  // for comparing with the overview
   function show(layer) { if (!only_mosaic) layer.addTo(map); return layer; }
