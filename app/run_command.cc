@@ -678,7 +678,7 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
     const double wall = Seconds(t0, Clock::now());
     std::printf("run: %s\nrun: %lld photos in %.1f s, %lld in the mosaic\n", backend.Report().c_str(),
                 static_cast<long long>(n), wall, static_cast<long long>(backend.keyframes_in_mosaic()));
-    std::printf("run: session in %s (mosaic.vrt, tiles/, keyframes.csv, sync.json)\n", args.out_dir.c_str());
+    std::printf("run: session in %s (report.html, index.html, mosaic.vrt, tiles/, keyframes.csv, sync.json, dsm.tif, points.ply, *.geojson)\n", args.out_dir.c_str());
     return backend.keyframes_in_mosaic() > 0 ? 0 : 1;
   }
   SlamOptions slam_options = config.slam;
@@ -737,7 +737,7 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
   std::printf("run: %s\n%s\nrun: %lld frames in %.1f s (%.1f frames/s end to end), %lld keyframes in the mosaic\n",
               stats.BriefReport().c_str(), backend.Report().c_str(), static_cast<long long>(n), wall, n / wall,
               static_cast<long long>(backend.keyframes_in_mosaic()));
-  std::printf("run: session in %s (mosaic.vrt, tiles/, keyframes.csv, sync.json)\n", args.out_dir.c_str());
+  std::printf("run: session in %s (report.html, index.html, mosaic.vrt, tiles/, keyframes.csv, sync.json, dsm.tif, points.ply, *.geojson)\n", args.out_dir.c_str());
   return backend.keyframes_in_mosaic() > 0 ? 0 : 1;
 }
 

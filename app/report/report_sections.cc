@@ -243,8 +243,22 @@ void AddGeoreferenceSection(const SessionData& s, const ReportFigures& f, Report
     return;
   }
   const double sigma = JsonAt<double>(s.sync, "t_vg_sigma_s", NAN);
+  // Outages: count, longest, and the first few as seconds from the first GPS fix.
+  const json outage_list = JsonAt<json>(s.sync, "outages", json::array());
+  double g0 = s.fixes.empty() ? NAN : s.fixes.front().t_g_s, longest = 0;
   std::string outages;
-  for (const json& o : JsonAt<json>(s.sync, "outages", json::array())) outages += (outages.empty() ? "" : ", ") + o.dump();
+  int listed = 0;
+  for (const json& o : outage_list) {
+    if (!o.is_array() || o.size() != 2 || !o[0].is_number() || !o[1].is_number()) continue;
+    const double a = o[0].get<double>(), b = o[1].get<double>();
+    if (!std::isfinite(g0)) g0 = a;
+    longest = std::max(longest, b - a);
+    if (listed++ < 6) outages += (outages.empty() ? "" : ", ") + FormatValue(a - g0, 1) + "–" + FormatValue(b - g0, 1);
+  }
+  if (listed > 0) {
+    outages = std::to_string(listed) + " (longest " + FormatValue(longest, 1, "s") + "): " + outages +
+              (listed > 6 ? ", …" : "") + " s from the first fix";
+  }
   page->KeyValues({
       {"t_vg (t_g − t_v)", FormatValue(Num(s.sync, "t_vg_s"), 4, "s") + " ± " + FormatValue(sigma, 4, "s") +
                                (JsonAt<bool>(s.sync, "t_vg_observable", false) ? "" : " <span class=warn>(not observable)</span>")},
@@ -254,7 +268,7 @@ void AddGeoreferenceSection(const SessionData& s, const ReportFigures& f, Report
                     Text(s.sync, "fixes_rejected")},
       {"keyframes used", Text(s.sync, "keyframes_used") + " of " + Text(s.sync, "keyframes_total")},
       {"vertical", Text(s.sync, "vertical")},
-      {"GPS outages (GPS clock, s)", outages.empty() ? "none" : HtmlEscape(outages)},
+      {"GPS outages", outages.empty() ? "none" : HtmlEscape(outages)},
   });
   AddSimTable(JsonAt<json>(s.sync, "enu_from_local", json::object()), page);
   (*stats)["t_vg_s"] = JsonAt<json>(s.sync, "t_vg_s", json());

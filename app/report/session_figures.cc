@@ -156,7 +156,12 @@ int FillResiduals(const std::vector<KeyframeRow>& keyframes, double t_vg_s, doub
     if (f.residual_m >= 0) continue;
     const double t = f.t_g_s - t_vg_s;
     auto it = std::upper_bound(k.begin(), k.end(), t, [](double v, const KeyframeRow& r) { return v < r.t_v_s; });
-    if (it == k.end() && t == k.back().t_v_s) --it;  // at the last keyframe exactly
+    if (it != k.begin() && std::abs((it - 1)->t_v_s - t) <= 1e-3) {  // a keyframe at the fix (photos)
+      const Eigen::Vector3d p = enu.Forward(Geodetic{(it - 1)->lat_deg, (it - 1)->lon_deg, (it - 1)->alt_m});
+      f.residual_m = (enu.Forward(Geodetic{f.lat_deg, f.lon_deg, p.z() + k[0].alt_m}) - p).head<2>().norm();
+      ++filled;
+      continue;
+    }
     if (it == k.begin() || it == k.end()) continue;
     const KeyframeRow& a = *(it - 1);
     const KeyframeRow& b = *it;

@@ -55,6 +55,11 @@ int FillTrackResiduals(const std::vector<TrackKeyframe>& keyframes, double t_vg_
     for (const auto& [id, list] : by_map) {
       auto it = std::upper_bound(list.begin(), list.end(), t, [](double v, const TrackKeyframe* k) { return v < k->t_v_s; });
       if (it == list.end() && t == list.back()->t_v_s) --it;  // at the last keyframe exactly
+      if (it != list.begin() && std::abs((*(it - 1))->t_v_s - t) <= 1e-3) {  // a keyframe at the fix (photos)
+        r.residual_m = (r.p_in_enu - (*(it - 1))->p_in_enu).head<2>().norm();
+        ++filled;
+        break;
+      }
       if (it == list.begin() || it == list.end()) continue;
       const TrackKeyframe& a = **(it - 1);
       const TrackKeyframe& b = **it;

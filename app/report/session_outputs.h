@@ -51,8 +51,9 @@ struct SessionOutputsSummary {
 SessionOutputsSummary WriteSessionOutputs(const SessionOutputsInput& in, const std::string& dir);
 
 // Fills the residual of each fix whose residual_m < 0: the horizontal distance (m) from the fix
-// to the keyframe track (per map, linear in video time) at t_v = t_g − t_vg; left −1 where no
-// track segment spans that time within max_gap_s. Returns how many it filled. Pure.
+// to the keyframe track (per map, linear in video time) at t_v = t_g − t_vg, or to a keyframe
+// within 1 ms of that time (a photo and its own fix); left −1 where no track segment spans that
+// time within max_gap_s. Returns how many it filled. Pure.
 int FillTrackResiduals(const std::vector<TrackKeyframe>& keyframes, double t_vg_s, double max_gap_s,
                        std::vector<TrackFix>* fixes);
 
