@@ -180,5 +180,35 @@ TEST_F(RunProducts, StatsEqualSyncJsonAndTheReportRendersInChromium) {
   EXPECT_EQ(testing::BodyAttribute(viewer, "data-ready"), "yes") << console;
 }
 
+// Brighton Beach (18 DJI photos, real data): run writes every product, and its report opens
+// in headless Chromium with every chart drawn and no script error.
+TEST(RunProductsBrighton, PhotoGridGetsProductsAndARenderedReport) {
+  ORTHOFUSE_REQUIRE_DATA(data);
+  const std::string out = testing::MakeTempDir("products_brighton");
+  RunArgs args;
+  args.input = data + "/brighton-beach/images";
+  args.out_dir = out;
+  args.force = true;
+  ASSERT_EQ(RunRun(args, DefaultAppConfig()), 0);
+  for (const char* f : {"track.geojson", "footprints.geojson", "dsm.tif", "points.ply", "report.html", "index.html"}) {
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  }
+  const json stats = json::parse(ReadAll(out + "/stats.json"));
+  EXPECT_EQ(stats["products"]["footprints"]["count"], 18);
+  // Each photo's residual against its own aligned position: within the sync's fit.
+  const json sync = json::parse(ReadAll(out + "/sync.json"));
+  EXPECT_LT(stats["georeference"]["gps_residual_rms_m"].get<double>(), 2.0 * sync["residual_rms_m"].get<double>() + 0.5);
+  if (!fs::exists(testing::kChromium)) GTEST_SKIP() << testing::kChromium << " is absent: headless browser check skipped";
+  const std::string work = testing::MakeTempDir("products_brighton_browser");
+  std::string console;
+  const std::string dom = testing::RunChromium("file://" + fs::absolute(out).string() + "/report.html", "--dump-dom", work, &console);
+  EXPECT_EQ(testing::BodyAttribute(dom, "data-errors"), "0") << console;
+  const std::string total = testing::BodyAttribute(dom, "data-charts-total");
+  EXPECT_GE(std::atoi(total.c_str()), 4);
+  EXPECT_EQ(testing::BodyAttribute(dom, "data-charts-drawn"), total);
+  const std::vector<std::string> errors = testing::ConsoleErrors(console);
+  EXPECT_TRUE(errors.empty()) << errors.front();
+}
+
 }  // namespace
 }  // namespace orthofuse
