@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "gps_sync/geodesy.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 

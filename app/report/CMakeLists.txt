@@ -8,7 +8,6 @@ orthofuse_add_library(
     report_sections_map.cc
     session_data.cc
     session_figures.cc
-    session_outputs.cc
     session_server.cc
     viewer.cc
   PUBLIC_LINK
@@ -27,3 +26,8 @@ orthofuse_add_test(NAME app/report_server SRCS session_server_test.cc report_fix
 # section, charts drawn; the viewer showing the mosaic from `serve`. Screenshots under docs/img/.
 orthofuse_add_test(NAME app/report_browser SRCS report_browser_test.cc report_fixture.cc browser_check.cc
   LINK orthofuse_report PkgConfig::HTTPLIB TIMEOUT 300)
+# A simulated hilly flight replayed through the pipeline (app/pipeline's ReplayFlight): its
+# by-products (dsm.tif vs the truth DEM, points.ply, track.geojson, stats.json) and its report
+# in headless Chromium (skipped without /usr/bin/chromium); Brighton Beach with ORTHOFUSE_DATA.
+orthofuse_add_test(NAME app/report/run_products SRCS run_products_test.cc browser_check.cc
+  LINK orthofuse_pipeline orthofuse_sim orthofuse_report GDAL::GDAL TIMEOUT 900)

@@ -12,7 +12,7 @@
 #include "app/report/session_figures.h"
 #include "app/report/viewer.h"
 #include "blender/session_products.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {
@@ -118,12 +118,9 @@ ReportSummary WriteReport(const std::string& session_dir, const ReportOptions& o
   AddMosaicSection(s, f, &page, &mosaic);
   AddProductsSection(s, f, &page);
   AddEvalSection(s, &page);
-  // The sections the report owns; the pipeline's own keys in them (if any) are kept.
-  for (auto& [key, value] : {std::pair<const char*, json*>{"georeference", &georef}, {"slam", &slam}, {"mosaic", &mosaic}}) {
-    if (!stats[key].is_object()) stats[key] = json::object();
-    stats[key].update(*value);
-  }
-  stats["area_m2"] = f.coverage.area_m2;
+  // The report's own sections go under "report" (stats.json's top-level keys are the
+  // pipeline's, app/pipeline/session_record.h, and the products', "products": kept as they are).
+  stats["report"] = {{"georeference", georef}, {"slam", slam}, {"mosaic", mosaic}, {"area_m2", f.coverage.area_m2}};
   if (s.eval.is_object()) stats["eval"] = s.eval;
   const std::string name = fs::path(session_dir).filename().string();
   ReportSummary summary;

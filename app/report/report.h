@@ -4,8 +4,9 @@
 // (Chart.js and Leaflet copied from Debian's libjs-chart.js / libjs-leaflet into
 // SESSION/assets/, pictures in SESSION/report/), the map viewer SESSION/index.html (Leaflet:
 // the XYZ tiles or the overview, track, keyframe footprints, GPS fixes, scale bar), and the
-// `mosaic`, `georeference`, `slam` and `eval` sections of SESSION/stats.json (the same figures
-// as the page, machine-readable; other keys of stats.json are kept as they are).
+// report's sections of SESSION/stats.json under `report` (`mosaic`, `georeference`, `slam`,
+// `area_m2`) and `eval` (the same figures as the page, machine-readable; the pipeline's keys of
+// stats.json are kept as they are). MappingPipeline::Finish calls it at the end of a run.
 // Reads only the session folder (app/report/session_data.h). Single-threaded caller; GDAL is
 // used through orthofuse_blender.
 //

@@ -104,13 +104,16 @@ void WriteJsons(const std::string& dir, bool with_eval) {
                      {"keyframes_total", 40}, {"fixes_used", 176}, {"fixes_rejected", 20},
                      {"enu_from_local", {{"0", sim}, {"1", sim}}}, {"history", history}};
   Write(dir + "/sync.json", sync.dump(2));
-  const json stats = {{"input", "/flights/sim"}, {"kind", "flight folder"},
-                      {"camera", {{"text", "pinhole 1920x1080 f=1400 px"}, {"rule", "the flight's camera.yaml"}}},
-                      {"gps", {{"path", "/flights/sim/gps.csv"}, {"format", "csv"}, {"fixes", 196}}},
-                      {"frames", {{"read", 400}, {"processed", 400}, {"dropped", 0}}},
-                      {"keyframes", {{"total", 43}, {"in_mosaic", 40}, {"left_out", {{"redundant view", 3}}}}},
-                      {"timing_s", {{"total", 12.5}, {"slam", 8.0}, {"backend_busy", 3.0}, {"final_pass", 1.5}}},
-                      {"peak_rss_mb", 512.0}, {"gsd_m", 0.4}, {"level", 3}, {"epsg", kFixtureEpsg},
+  // stats.json as the pipeline writes it (app/pipeline/session_record.cc, orthofuse-stats-1).
+  const json stats = {{"format", "orthofuse-stats-1"}, {"frames", 400},
+                      {"frames_by_state", {{"initialising", 18}, {"lost", 15}, {"tracking", 367}}}, {"maps", 2},
+                      {"keyframes", 43}, {"keyframes_in_mosaic", 40}, {"keyframes_redundant", 3}, {"footprints", 40},
+                      {"tiles", kFixtureTiles}, {"tile_writes", 9}, {"georeferenced", true},
+                      {"no_georeference_reason", nullptr}, {"t_vg_s", kFixtureTvgS}, {"t_vg_sigma_s", 0.005},
+                      {"residual_rms_m", 1.5}, {"mosaic", {{"epsg", kFixtureEpsg}, {"level", 3}, {"gsd_m", 0.4}}},
+                      {"frames_per_s", 50.0},
+                      {"timings_s", {{"slam", 8.0}, {"back end (flight)", 3.0}, {"final pass", 1.5}, {"total", 12.5}}},
+                      {"slam", "400 frames, 43 keyframes, 2 maps"},
                       {"warnings", {"GPS outage of 2.0 s at 1003.4 s"}}};
   Write(dir + "/stats.json", stats.dump(2));
   if (with_eval) {

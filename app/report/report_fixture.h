@@ -10,7 +10,7 @@
 
 #include <string>
 
-#include "gps_sync/geodesy.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse::testing {
 

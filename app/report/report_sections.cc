@@ -4,7 +4,7 @@
 #include <map>
 
 #include "app/report/report_sections.h"
-#include "gps_sync/geodesy.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 namespace {
@@ -44,20 +44,10 @@ json BarChart(const std::vector<std::string>& labels, const std::vector<double>&
   return config;
 }
 
-void AddLeftOut(const SessionData& s, ReportPage* page) {
-  for (const char* what : {"keyframes", "photos"}) {
-    const json left = JsonAt<json>(s.stats, std::string(what) + "/left_out", json());
-    if (!left.is_object() || left.empty()) continue;
-    std::vector<std::vector<std::string>> rows;
-    for (const auto& [why, n] : left.items()) rows.push_back({HtmlEscape(why), "<span class=num>" + HtmlEscape(n.dump()) + "</span>"});
-    page->Table({"left out of the mosaic because", what}, rows);
-  }
-}
-
 void AddTiming(const SessionData& s, ReportPage* page) {
-  const json& timing = JsonAt<json>(s.stats, "timing_s", json());
+  const json& timing = JsonAt<json>(s.stats, "timings_s", json());
   if (!timing.is_object() || timing.empty()) {
-    page->Note("No processing times: stats.json has no timing_s.");
+    page->Note("No processing times: stats.json has no timings_s.");
     return;
   }
   std::vector<std::string> labels;
@@ -68,7 +58,7 @@ void AddTiming(const SessionData& s, ReportPage* page) {
     values.push_back(t.get<double>());
   }
   page->Chart("chart-timing", BarChart(labels, values, "wall-clock time", "stage", "time (s)", "#4e79a7"),
-              "Processing time per stage (stats.json timing_s; slam and back end overlap in time).", 260);
+              "Processing time per stage (stats.json timings_s; the SLAM and the back end overlap in time, total is the wall time).", 260);
 }
 
 }  // namespace
@@ -76,30 +66,29 @@ void AddTiming(const SessionData& s, ReportPage* page) {
 void AddSummarySection(const SessionData& s, const ReportFigures& f, ReportPage* page) {
   page->BeginSection("summary", "Summary");
   const double area = f.coverage.area_m2;
+  // The pipeline's own figures (stats.json, format orthofuse-stats-1; app/pipeline/session_record.h).
+  const bool georeferenced = JsonAt<bool>(s.stats, "georeferenced", !s.keyframes.empty());
   page->KeyValues({
-      {"input", Text(s.stats, "input") + " (" + Text(s.stats, "kind") + ")"},
-      {"camera", (s.stats.contains("camera") || s.camera_text.empty() ? Text(s.stats, "camera/text") : HtmlEscape(s.camera_text)) +
-                     "<br><span class=note>rule: " + Text(s.stats, "camera/rule") + "</span>"},
-      {"GPS", s.stats.contains("gps") ? Text(s.stats, "gps/path") + " (" + Text(s.stats, "gps/format") + ", " + Text(s.stats, "gps/fixes") + " fixes)"
-                                      : Text(s.sync, "fixes_total") + " fixes (sync.json)"},
+      {"camera", s.camera_text.empty() ? std::string("– (no camera.yaml)") : HtmlEscape(s.camera_text)},
+      {"GPS", Text(s.sync, "fixes_total") + " fixes (sync.json)"},
       {"duration", FormatValue(DurationS(s), 1, "s") + " of video"},
       {"area covered", area > 0 ? FormatValue(area / 1e4, 2, "ha") + " (" + FormatValue(area / 1e6, 3, "km²") + ")" : "–"},
-      {"GSD", FormatValue(100 * (s.stats.contains("gsd_m") ? Num(s.stats, "gsd_m") : (f.has_overview ? f.overview.gsd_m : NAN)), 1, "cm/px") +
-                  ", tile level " + (s.stats.contains("level") ? Text(s.stats, "level") : s.tiles.empty() ? "–" : std::to_string(s.tiles.rbegin()->first)) +
-                  ", EPSG:" + (s.stats.contains("epsg") ? Text(s.stats, "epsg") : f.has_overview && f.overview.epsg ? std::to_string(f.overview.epsg) : "–")},
-      {"frames", "read " + Text(s.stats, "frames/read") + ", processed " + Text(s.stats, "frames/processed") +
-                     ", dropped " + Text(s.stats, "frames/dropped")},
-      {"keyframes", (s.stats.contains("keyframes") ? "total " + Text(s.stats, "keyframes/total") + ", in the mosaic " +
-                                                         Text(s.stats, "keyframes/in_mosaic") + " "
+      {"georeference", georeferenced ? std::string("yes")
+                                     : "no: " + Text(s.stats, "no_georeference_reason")},
+      {"GSD", FormatValue(100 * (s.stats.contains("mosaic") ? Num(s.stats, "mosaic/gsd_m") : (f.has_overview ? f.overview.gsd_m : NAN)), 1, "cm/px") +
+                  ", tile level " + (s.stats.contains("mosaic") ? Text(s.stats, "mosaic/level") : s.tiles.empty() ? "–" : std::to_string(s.tiles.rbegin()->first)) +
+                  ", EPSG:" + (s.stats.contains("mosaic") ? Text(s.stats, "mosaic/epsg") : f.has_overview && f.overview.epsg ? std::to_string(f.overview.epsg) : "–") +
+                  ", " + Text(s.stats, "tiles") + " tiles (" + Text(s.stats, "tile_writes") + " tile writes)"},
+      {"frames", Text(s.stats, "frames") + " (frames.csv: " + std::to_string(s.frames.size()) + "), " +
+                     FormatValue(Num(s.stats, "frames_per_s"), 1, "frames/s") + " through the SLAM, " + Text(s.stats, "maps") + " map(s)"},
+      {"keyframes", (s.stats.contains("keyframes") ? "total " + Text(s.stats, "keyframes") + ", in the mosaic " +
+                                                         Text(s.stats, "keyframes_in_mosaic") + ", left out as redundant views " +
+                                                         Text(s.stats, "keyframes_redundant") + " "
                                                    : std::string()) +
                         "(keyframes.csv: " + std::to_string(s.keyframes.size()) + " georeferenced, footprints.geojson: " +
                         std::to_string(s.footprints.size()) + " blended)"},
-      {"photos", s.stats.contains("photos") ? "read " + Text(s.stats, "photos/read") + ", aligned " + Text(s.stats, "photos/aligned")
-                                            : std::string("–")},
-      {"total time", FormatValue(Num(s.stats, "timing_s/total"), 1, "s")},
-      {"peak memory", FormatValue(Num(s.stats, "peak_rss_mb"), 0, "MB") + " (peak RSS)"},
+      {"total time", FormatValue(Num(s.stats, "timings_s/total"), 1, "s")},
   });
-  AddLeftOut(s, page);
   AddTiming(s, page);
   const json& warnings = JsonAt<json>(s.stats, "warnings", json::array());
   if (warnings.is_array() && !warnings.empty()) {

@@ -53,6 +53,8 @@ void AddStateChart(const SessionData& s, ReportPage* page) {
 
 void AddSlamSection(const SessionData& s, const ReportFigures& f, ReportPage* page, json* stats) {
   page->BeginSection("slam", "SLAM");
+  const std::string summary = JsonAt<std::string>(s.stats, "slam", "");
+  if (!summary.empty()) page->Html("The SLAM's summary (stats.json): " + HtmlEscape(summary) + ".");
   const std::vector<StateSegment> segments = StateSegments(s.frames);
   std::map<std::string, int64_t> frames_by_state;
   int lost_episodes = 0;

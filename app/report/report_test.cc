@@ -10,7 +10,7 @@
 #include "app/report/report_fixture.h"
 #include "app/report/session_data.h"
 #include "app/report/session_figures.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "tests/testing.h"
 
 namespace orthofuse {
@@ -43,8 +43,8 @@ TEST(ReportSession, ReadsEveryFileOfTheSession) {
   EXPECT_TRUE(s.has_dsm);
   EXPECT_FALSE(s.has_ply);
   EXPECT_TRUE(s.eval.is_null());
-  EXPECT_EQ(JsonAt<double>(s.stats, "timing_s/slam", 0.0), 8.0);
-  EXPECT_EQ(JsonAt<double>(s.stats, "timing_s/none", -1.0), -1.0);
+  EXPECT_EQ(JsonAt<double>(s.stats, "timings_s/slam", 0.0), 8.0);
+  EXPECT_EQ(JsonAt<double>(s.stats, "timings_s/none", -1.0), -1.0);
   EXPECT_NE(std::find(s.missing.begin(), s.missing.end(), "eval.json"), s.missing.end());
 }
 
@@ -110,6 +110,7 @@ TEST(ReportFigures, ResidualsStateSegmentsAndKeyframeRate) {
 
 TEST(Report, WritesThePagesThePicturesAndTheStats) {
   const std::string dir = testing::WriteFixtureSession(testing::MakeTempDir("report"), /*with_eval=*/true);
+  const json before = json::parse(Slurp(dir + "/stats.json"));
   const ReportSummary r = WriteReport(dir);
   EXPECT_EQ(r.sections, (std::vector<std::string>{"summary", "georeference", "slam", "mosaic", "products", "eval"}));
   EXPECT_GE(r.charts, 7);
@@ -132,20 +133,23 @@ TEST(Report, WritesThePagesThePicturesAndTheStats) {
   EXPECT_EQ(o.at<cv::Vec4b>(10, 700), cv::Vec4b(255, 0, 0, 255));
 
   const json stats = json::parse(Slurp(dir + "/stats.json"));
-  EXPECT_EQ(stats["input"], "/flights/sim") << "the pipeline's keys stay";
-  EXPECT_EQ(stats["timing_s"]["slam"], 8.0);
+  // The pipeline's keys stay as they were; the report's sections are under "report".
+  for (const auto& [key, value] : before.items()) EXPECT_EQ(stats[key], value) << key;
+  EXPECT_EQ(stats["timings_s"]["slam"], 8.0);
+  EXPECT_EQ(stats["slam"], "400 frames, 43 keyframes, 2 maps");
+  const json& rep = stats["report"];
   int64_t bytes = 0;
   for (const auto& e : fs::directory_iterator(dir + "/tiles/L3")) bytes += static_cast<int64_t>(e.file_size());
-  EXPECT_EQ(stats["mosaic"]["tiles"]["count"], testing::kFixtureTiles);
-  EXPECT_EQ(stats["mosaic"]["tiles"]["bytes"], bytes);
+  EXPECT_EQ(rep["mosaic"]["tiles"]["count"], testing::kFixtureTiles);
+  EXPECT_EQ(rep["mosaic"]["tiles"]["bytes"], bytes);
   // Footprints: 40 m × 30 m, 6 m apart along x: the union is (234 + 40) m × 30 m.
-  EXPECT_NEAR(stats["mosaic"]["coverage"]["area_m2"].get<double>(), 274.0 * 30.0, 0.03 * 274 * 30);
-  EXPECT_NEAR(stats["mosaic"]["coverage"]["mean_overlap"].get<double>(), 40.0 * 40 * 30 / (274.0 * 30), 0.2);
-  EXPECT_EQ(stats["georeference"]["t_vg_s"], testing::kFixtureTvgS);
-  EXPECT_EQ(stats["georeference"]["fixes_rejected"], 20);
-  EXPECT_NEAR(stats["georeference"]["gps_residual_rms_m"].get<double>(), testing::kFixtureFixOffsetM, 0.01);
-  EXPECT_EQ(stats["slam"]["lost_episodes"], 1);
-  EXPECT_EQ(stats["slam"]["frames_by_state"]["lost"], 15);
+  EXPECT_NEAR(rep["mosaic"]["coverage"]["area_m2"].get<double>(), 274.0 * 30.0, 0.03 * 274 * 30);
+  EXPECT_NEAR(rep["mosaic"]["coverage"]["mean_overlap"].get<double>(), 40.0 * 40 * 30 / (274.0 * 30), 0.2);
+  EXPECT_EQ(rep["georeference"]["t_vg_s"], testing::kFixtureTvgS);
+  EXPECT_EQ(rep["georeference"]["fixes_rejected"], 20);
+  EXPECT_NEAR(rep["georeference"]["gps_residual_rms_m"].get<double>(), testing::kFixtureFixOffsetM, 0.01);
+  EXPECT_EQ(rep["slam"]["lost_episodes"], 1);
+  EXPECT_EQ(rep["slam"]["frames_by_state"]["lost"], 15);
   EXPECT_EQ(stats["eval"], json::parse(Slurp(dir + "/eval.json"))) << "eval's figures, as eval wrote them";
   // The viewer's layers: the GeoJSON and the bounds.
   const std::string layers = Slurp(dir + "/report/layers.js");
@@ -160,7 +164,8 @@ TEST(Report, WritesThePagesThePicturesAndTheStats) {
   // Again: idempotent (the report's own stats sections are replaced, not nested).
   WriteReport(dir);
   const json again = json::parse(Slurp(dir + "/stats.json"));
-  EXPECT_EQ(again["mosaic"]["tiles"], stats["mosaic"]["tiles"]);
+  EXPECT_EQ(again["report"]["mosaic"]["tiles"], rep["mosaic"]["tiles"]);
+  EXPECT_EQ(again["mosaic"], before["mosaic"]);
 }
 
 TEST(Report, ASessionWithOnlyTilesStillGetsAReport) {

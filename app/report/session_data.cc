@@ -6,9 +6,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "core/camera_io.h"
-#include "core/input_error.h"
-#include "core/text.h"
+#include "core/base/input_error.h"
+#include "core/base/text.h"
+#include "core/geometry/camera_io.h"
 
 namespace orthofuse {
 namespace {

@@ -7,7 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
-#include "gps_sync/geodesy.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 

@@ -10,7 +10,7 @@
 
 #include "app/report/report_page.h"
 #include "blender/session_products.h"
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 // Last: httplib pulls in <resolv.h>, whose _res macro breaks Eigen headers included after it.
 #include <httplib.h>
 

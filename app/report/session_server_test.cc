@@ -10,8 +10,8 @@
 #include "app/report/report.h"
 #include "app/report/report_fixture.h"
 #include "blender/tile_grid.h"
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 #include "tests/testing.h"
 // Last: httplib pulls in <resolv.h>, whose _res macro breaks Eigen headers included after it.
 #include <httplib.h>

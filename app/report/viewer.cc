@@ -7,8 +7,8 @@
 #include <memory>
 
 #include "app/report/report_page.h"
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 
 namespace orthofuse {
 namespace {
