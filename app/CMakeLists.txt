@@ -2,12 +2,13 @@
 # (app/cli runs the built binary); the libraries have their own tests.
 add_subdirectory(sim)
 add_subdirectory(eval)
+add_subdirectory(report)
 add_subdirectory(pipeline)
 
 add_executable(orthofuse
   config_command.cc console_events.cc gps_synth_command.cc info_command.cc main.cc merge_command.cc
-  render_command.cc run_command.cc slam_command.cc view_events.cc)
-target_link_libraries(orthofuse PRIVATE orthofuse_pipeline orthofuse_sim orthofuse_eval orthofuse_render
+  render_command.cc report_command.cc run_command.cc slam_command.cc view_events.cc)
+target_link_libraries(orthofuse PRIVATE orthofuse_pipeline orthofuse_report orthofuse_sim orthofuse_eval orthofuse_render
                       CLI11::CLI11)
 orthofuse_set_warnings(orthofuse)
 

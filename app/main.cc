@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 
 #include <exception>
+#include <filesystem>
 #include <iostream>
 #include <limits>
 #include <new>
@@ -14,6 +15,7 @@
 #include "app/merge_command.h"
 #include "app/pipeline/known_poses.h"
 #include "app/render_command.h"
+#include "app/report_command.h"
 #include "app/run_command.h"
 #include "app/sim/simulate.h"
 #include "app/slam_command.h"
@@ -246,6 +248,18 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 7));
   merge_cmd->add_option("--memory-mb", merge_args.memory_mb, "memory budget, MiB (tile cache = half)")
       ->check(CLI::Range(16, 1 << 20));
+  orthofuse::ReportArgs report_args;
+  CLI::App* report_cmd = app.add_subcommand(
+      "report", "write a session's report.html, map viewer (index.html) and stats.json figures");
+  report_cmd->add_option("session", report_args.session_dir, "session folder")->required()->check(CLI::ExistingDirectory);
+  orthofuse::ServeArgs serve_args;
+  CLI::App* serve_cmd = app.add_subcommand(
+      "serve", "serve a session (or a folder of sessions) over HTTP: the map viewer, live tiles");
+  serve_cmd->add_option("root", serve_args.root, "session folder or folder of sessions")->required()->check(CLI::ExistingDirectory);
+  serve_cmd->add_option("--port", serve_args.port, "TCP port (0: any free port)")->check(CLI::Range(0, 65535));
+  serve_cmd->add_option("--bind", serve_args.bind, "address to listen on (default: loopback only)");
+  serve_cmd->add_option("--seconds", serve_args.seconds, "stop after this long (default: until Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
 
   // Every usage error (an unknown option, a value out of range, a missing --config file)
   // exits with the documented "bad input" code, not CLI11's own numbers.
@@ -260,6 +274,8 @@ int main(int argc, char** argv) {
 
   return Guarded([&] {
     if (*config_cmd) return orthofuse::RunConfig(config_args);
+    if (*report_cmd) return orthofuse::RunReport(report_args);
+    if (*serve_cmd) return orthofuse::RunServe(serve_args);
     orthofuse::AppConfig config = config_file.empty() ? orthofuse::DefaultAppConfig()
                                                       : orthofuse::LoadAppConfig(config_file);
     if (map_stride > 0) config.frames.stride = map_stride;
@@ -285,7 +301,12 @@ int main(int argc, char** argv) {
       if (export_args.xyz_min_zoom >= 0 && export_args.xyz_max_zoom < export_args.xyz_min_zoom) {
         export_args.xyz_max_zoom = export_args.xyz_min_zoom;
       }
-      return orthofuse::RunExport(export_args);
+      const int rc = orthofuse::RunExport(export_args);
+      // The viewer learns of the new xyz/ zooms (report.html and index.html are rewritten).
+      if (rc == 0 && export_args.xyz_min_zoom >= 0 && std::filesystem::exists(export_args.session_dir + "/index.html")) {
+        orthofuse::WriteReportAfterExport(export_args.session_dir);
+      }
+      return rc;
     }
     return 1;
   });

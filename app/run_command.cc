@@ -31,7 +31,7 @@ int RunRun(const ReplayRequest& request, const AppConfig& config) {
                 request.out_dir.c_str());
     return kExitNoMosaic;
   }
-  std::printf("run: session in %s (mosaic.vrt, tiles/, keyframes.csv, sync.json)\n", request.out_dir.c_str());
+  std::printf("run: session in %s (report.html, index.html, mosaic.vrt, tiles/, keyframes.csv, sync.json, stats.json, dsm.tif, points.ply, *.geojson)\n", request.out_dir.c_str());
   return kExitOk;
 }
 

@@ -22,6 +22,8 @@ orthofuse_add_library(
     image_shift.cc
     coregistration.cc
     region_merge.cc
+    session_products.cc
+    report_images.cc
   PUBLIC_LINK
     orthofuse_geometry
   PRIVATE_LINK
@@ -55,3 +57,5 @@ orthofuse_add_test(NAME blender/mosaic_session SRCS mosaic_session_test.cc LINK 
 orthofuse_add_test(NAME blender/height_grid_io SRCS height_grid_io_test.cc LINK orthofuse_blender GDAL::GDAL)
 # Many sessions into one regional mosaic: co-registration, gains, tile ranges, idempotence.
 orthofuse_add_test(NAME blender/region_merge SRCS region_merge_test.cc LINK orthofuse_blender GDAL::GDAL TIMEOUT 600)
+# The session's by-products (dsm.tif, points.ply, track/footprints GeoJSON, report pictures).
+orthofuse_add_test(NAME blender/session_products SRCS session_products_test.cc LINK orthofuse_blender GDAL::GDAL)

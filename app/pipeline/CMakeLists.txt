@@ -3,11 +3,11 @@
 orthofuse_add_library(
   NAME orthofuse_pipeline
   SRCS app_config.cc flight_replay.cc footprint_coverage.cc input_summary.cc known_poses.cc mapping_pipeline.cc session_record.cc
-       mapping_pipeline_photos.cc mosaic_backend.cc mosaic_backend_policy.cc pipeline_options.cc session_files.cc
+       mapping_pipeline_photos.cc mosaic_backend.cc mosaic_backend_policy.cc pipeline_options.cc session_files.cc session_outputs.cc
   PUBLIC_LINK orthofuse_blender orthofuse_gps_sync
   # known_poses (`map`) reads a simulated flight's truth poses and scores the alignment of
   # neighbouring keyframes with the evaluator's readers and metrics.
-  PRIVATE_LINK orthofuse_eval nlohmann_json::nlohmann_json
+  PRIVATE_LINK orthofuse_eval orthofuse_report nlohmann_json::nlohmann_json
 )
 
 orthofuse_add_test(NAME app/pipeline/app_config SRCS app_config_test.cc LINK orthofuse_pipeline)

@@ -9,6 +9,8 @@
 #include <map>
 
 #include "app/pipeline/mosaic_backend.h"
+#include "app/pipeline/session_outputs.h"
+#include "app/report/report.h"
 #include "core/slam/photo_aligner.h"
 #include "core/slam/slam_system.h"
 
@@ -209,7 +211,25 @@ PipelineResult MappingPipeline::Finish() {
   Emit(TimingEvent{"final pass", r.final_pass_s});
   Emit(TimingEvent{"total", r.wall_s});
   WriteRecord(r);
+  if (setup_.products) WriteProducts();
   return r;
+}
+
+void MappingPipeline::WriteProducts() {
+  // After the record: the products' and the report's figures are merged into its stats.json.
+  // A product or a report that fails is a warning: the mosaic and the record stay.
+  const SessionOutputsSummary p = WriteSessionOutputs(backend_->ProductsInput(), setup_.out_dir);
+  std::string written;
+  for (const std::string& w : p.written) written += " " + w;
+  if (!written.empty()) Emit(MilestoneEvent{"products:" + written});
+  for (const std::string& w : p.warnings) Emit(WarningEvent{w});
+  try {
+    const ReportSummary report = WriteReport(setup_.out_dir);
+    Emit(MilestoneEvent{"report " + report.report_path + " (" + std::to_string(report.sections.size()) + " sections, " +
+                        std::to_string(report.charts) + " charts), map viewer " + report.viewer_path});
+  } catch (const std::exception& e) {
+    Emit(WarningEvent{std::string("no report: ") + e.what()});
+  }
 }
 
 void MappingPipeline::WriteRecord(const PipelineResult& result) {

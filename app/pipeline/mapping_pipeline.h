@@ -41,6 +41,9 @@ struct PipelineSetup {
   // Photo mode: opens the photos again for the blend (only features are kept while the
   // photos are aligned). Required in photo mode.
   std::function<std::unique_ptr<FrameSource>()> reopen_photos;
+  // At the end of Finish: the by-products (track.geojson, dsm.tif, points.ply:
+  // app/pipeline/session_outputs.h) and the report (report.html, index.html: app/report/).
+  bool products = true;
 };
 
 // What a finished pipeline reports.
@@ -68,7 +71,8 @@ struct PipelineResult {
 //   pipeline.AddListener([](const PipelineEvent& e) { ... });
 //   for (const GpsFix& f : log.fixes) pipeline.PushGpsFix(f);
 //   while (source->Next(&frame)) if (!pipeline.PushFrame(frame)) break;
-//   PipelineResult r = pipeline.Finish();  // writes tiles, mosaic.vrt, keyframes.csv, sync.json
+//   PipelineResult r = pipeline.Finish();  // writes tiles, mosaic.vrt, keyframes.csv, sync.json,
+//                                          // the record, the by-products and the report
 //
 // Threads: PushFrame runs the tracker in the caller's thread (the tracking stage); the SLAM's
 // local mapper and the back end (time sync, ground model, mosaic) have threads of their own,
@@ -91,7 +95,9 @@ class MappingPipeline {
   // before with its file name, or one within 1 s of its time). False once the back end failed.
   bool PushFrame(const Frame& frame);
   // Ends the input: the SLAM's last keyframes, the final georeference and pass, every tile,
-  // mosaic.vrt, keyframes.csv, sync.json, and the record (SessionRecord). Rethrows a back-end failure. Call once.
+  // mosaic.vrt, keyframes.csv, sync.json, the record (SessionRecord), then (setup.products)
+  // track.geojson, dsm.tif, points.ply and the report, whose failures are WarningEvents.
+  // Rethrows a back-end failure. Call once.
   PipelineResult Finish();
 
   // The run's record so far (frames, footprints, warnings). Only after Finish().
@@ -106,6 +112,7 @@ class MappingPipeline {
   void PushPhoto(const Frame& frame);
   void FinishPhotos();
   void WriteRecord(const PipelineResult& result);
+  void WriteProducts();
   const GpsFix* FixForPhoto(const Frame& frame) const;
 
   const AppConfig& config_;

@@ -11,10 +11,10 @@
 
 #include "app/pipeline/session_files.h"
 #include "blender/tile_grid.h"
+#include "core/base/io_error.h"
 #include "core/geometry/ground_plane.h"
 #include "gps_sync/gps_alignment_extension.h"
 #include "gps_sync/sync_json.h"
-#include "core/base/io_error.h"
 
 namespace orthofuse {
 namespace {
@@ -159,6 +159,30 @@ void MosaicBackend::WriteOutputs(const std::string& out_dir) {
   std::ofstream json(out_dir + "/sync.json");
   json << SyncJson(*sync_);
   if (!json) throw IoError(out_dir + "/sync.json", "write failed", errno);
+}
+
+SessionOutputsInput MosaicBackend::ProductsInput() const {
+  SessionOutputsInput in;
+  in.enu = enu_;
+  in.epsg = epsg_;
+  std::map<int, Sim3d> sims;
+  {
+    std::lock_guard<std::mutex> lock(sync_mutex_);
+    const Georeference& g = sync_->published();
+    if (g.valid) sims = g.enu_from_local;
+    in.t_vg_s = g.valid ? g.t_vg_s : NAN;
+    const auto& samples = sync_->track().samples();
+    for (size_t i = 0; i < samples.size(); ++i) {
+      in.fixes.push_back({NsToSeconds(samples[i].t_g_ns), samples[i].p_in_enu, sync_->track().usable(i), -1.0});
+    }
+  }
+  for (const auto& [id, k] : keyframes_) {
+    const auto s = sims.find(k.map_id);
+    if (s == sims.end()) continue;
+    in.keyframes.push_back({id, NsToSeconds(k.t_ns), k.map_id, s->second.TransformPose(k.local).translation});
+    for (const Eigen::Vector3d& p : k.points) in.points_in_enu.push_back(s->second * p);
+  }
+  return in;
 }
 
 Georeference MosaicBackend::published() const {

@@ -11,6 +11,7 @@
 #include "app/pipeline/app_config.h"
 #include "app/pipeline/events.h"
 #include "app/pipeline/footprint_coverage.h"
+#include "app/pipeline/session_outputs.h"
 #include "blender/mosaic_session.h"
 #include "core/geometry/camera.h"
 #include "core/geometry/geodesy.h"
@@ -62,6 +63,11 @@ class MosaicBackend {
   // keyframes.csv (every keyframe of a georeferenced map at the final georeference) and
   // sync.json. Throws InputError naming a file that cannot be written.
   void WriteOutputs(const std::string& out_dir);
+  // What the session's by-products are made of (app/pipeline/session_outputs.h), at the final
+  // georeference: each keyframe of a georeferenced map (camera centre) and its map points in
+  // ENU, every GPS fix with the sync's own used/rejected verdict (its track's usable flag).
+  // After Finish, from the back end's thread or once it has stopped.
+  SessionOutputsInput ProductsInput() const;
 
   // Counts for the summary.
   int64_t keyframes() const { return static_cast<int64_t>(keyframes_.size()); }

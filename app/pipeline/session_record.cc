@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -10,6 +11,8 @@
 #include <type_traits>
 
 #include "app/pipeline/mapping_pipeline.h"
+#include "blender/session_products.h"
+#include "core/base/input_error.h"
 #include "core/base/io_error.h"
 #include "core/geometry/camera_io.h"
 #include "core/geometry/geodesy.h"
@@ -78,28 +81,22 @@ void SessionRecord::WriteFramesCsv(const std::string& path) const {
 }
 
 void SessionRecord::WriteFootprints(const std::string& path) const {
-  Json features = Json::array();
-  if (origin_known_) {
-    const LocalEnu enu(Geodetic{origin_lat_deg_, origin_lon_deg_, origin_alt_m_});
-    for (const auto& [id, f] : footprints_) {
-      if (f.corners_in_enu.size() < 3) continue;  // a corner ray missed the ground
-      Json ring = Json::array();
-      for (size_t i = 0; i <= f.corners_in_enu.size(); ++i) {  // closed ring
-        const Eigen::Vector2d& c = f.corners_in_enu[i % f.corners_in_enu.size()];
-        const Geodetic g = enu.Reverse(Eigen::Vector3d(c.x(), c.y(), 0.0));
-        ring.push_back({std::round(g.lon_deg * 1e9) / 1e9, std::round(g.lat_deg * 1e9) / 1e9});
-      }
-      Json feature;
-      feature["type"] = "Feature";
-      feature["geometry"] = {{"type", "Polygon"}, {"coordinates", Json::array({ring})}};
-      feature["properties"] = {{"id", id}, {"t_v_s", NsToSeconds(f.t_v_ns)}, {"order", f.order}, {"map_id", f.map_id}};
-      features.push_back(std::move(feature));
-    }
+  // One writer of footprints.geojson for the whole project: blender's, through OGR's GeoJSON
+  // driver (RFC 7946: rings closed and counter-clockwise), in blend order.
+  std::vector<FootprintRecord> records;
+  for (const auto& [id, f] : footprints_) {
+    FootprintRecord r{id, NsToSeconds(f.t_v_ns), static_cast<int>(f.order), f.map_id, {}};
+    for (const Eigen::Vector2d& c : f.corners_in_enu) r.ring_in_enu.emplace_back(c.x(), c.y(), 0.0);
+    records.push_back(std::move(r));  // fewer than 3 corners (a corner ray missed the ground): skipped there
   }
-  Json root;
-  root["type"] = "FeatureCollection";
-  root["features"] = std::move(features);
-  WriteAtomically(path, root.dump(1, ' ', false, Json::error_handler_t::replace) + "\n");
+  std::sort(records.begin(), records.end(), [](const auto& a, const auto& b) { return a.order < b.order; });
+  if (!origin_known_) records.clear();  // no mosaic started: an empty collection
+  const LocalEnu enu(Geodetic{origin_lat_deg_, origin_lon_deg_, origin_alt_m_});
+  try {
+    WriteFootprintsGeoJson(records, enu, path);
+  } catch (const InputError& e) {
+    throw IoError(path, e.what());
+  }
 }
 
 void SessionRecord::WriteCamera(const Camera& camera, const std::string& path) {
