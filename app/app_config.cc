@@ -85,13 +85,7 @@ AppConfig LoadAppConfig(const std::string& path) {
   blender.Get("max_keyframe_overlap", &config.blender.max_keyframe_overlap);
   blender.Validate(config.blender);
   LoadSlamOptions(root.Section("slam"), &config.slam);
-  const ConfigNode sync = root.Section("sync");
-  sync.Get("search_window_s", &config.sync.search_window_s);
-  sync.Get("default_hacc_m", &config.sync.default_hacc_m);
-  sync.Get("default_vacc_m", &config.sync.default_vacc_m);
-  sync.Get("outlier_gate_m", &config.sync.outlier_gate_m);
-  sync.Get("nadir_sigma_deg", &config.sync.nadir_sigma_deg);
-  sync.Validate(config.sync);
+  LoadTimeSyncOptions(root.Section("sync"), &config.sync);
   root.CheckNoUnknownKeys();
   return config;
 }

@@ -19,7 +19,12 @@ int RunConfig(const ConfigArgs& args) {
             << (config.blender.gain_compensation ? "on" : "off") << ", view angle clip "
             << config.blender.max_view_angle_deg << " deg, keyframes overlapping more than "
             << config.blender.max_keyframe_overlap << " left out (run)\n"
-            << "  sync:   t_vg searched over +-" << config.sync.search_window_s << " s, fixes without accuracy "
+            << "  sync:   t_vg searched "
+            << (config.sync.t_vg_hint_s ? "over +-" + std::to_string(config.sync.t_vg_window_s) + " s around the hint "
+                                              + std::to_string(*config.sync.t_vg_hint_s) + " s"
+                : config.sync.WindowSearch() ? "over +-" + std::to_string(config.sync.search_window_s) + " s"
+                                             : std::string("over every offset at which the video overlaps the log"))
+            << ", fixes without accuracy "
             << config.sync.default_hacc_m << " m / " << config.sync.default_vacc_m << " m, outlier gate "
             << config.sync.outlier_gate_m << " m, nadir prior ";
   if (config.sync.nadir_sigma_deg > 0) {

@@ -134,6 +134,15 @@ int main(int argc, char** argv) {
   int run_stride = 0;
   run_cmd->add_option("--stride", run_stride, "track every n-th frame (overrides frames.stride)")
       ->check(CLI::PositiveNumber);
+  double t_vg_hint = 0.0, t_vg_window = 0.0;
+  CLI::Option* t_vg_hint_opt = run_cmd->add_option(
+      "--t-vg-hint", t_vg_hint,
+      "GPS-video clock offset t_g - t_v you know, seconds: search only around it (sync.t_vg_hint_s)");
+  CLI::Option* t_vg_window_opt =
+      run_cmd->add_option("--t-vg-window", t_vg_window, "half-width of the search around --t-vg-hint, seconds "
+                                                        "(sync.t_vg_window_s, default 10)")
+          ->check(CLI::PositiveNumber)
+          ->needs(t_vg_hint_opt);
 
   orthofuse::SlamArgs slam_args;
   CLI::App* slam_cmd = app.add_subcommand(
@@ -176,6 +185,8 @@ int main(int argc, char** argv) {
                                                       : orthofuse::LoadAppConfig(config_file);
     if (map_stride > 0) config.frames.stride = map_stride;
     if (run_stride > 0) config.frames.stride = run_stride;
+    if (t_vg_hint_opt->count() > 0) config.sync.t_vg_hint_s = t_vg_hint;
+    if (t_vg_window_opt->count() > 0) config.sync.t_vg_window_s = t_vg_window;
     if (map_bands > 0) config.blender.num_bands = map_bands;
     if (map_memory_mb > 0) config.blender.memory_budget_mb = map_memory_mb;
     if (no_gain) config.blender.gain_compensation = false;

@@ -16,6 +16,7 @@
 #include <set>
 #include <thread>
 
+#include "app/exit_codes.h"
 #include "app/footprint_coverage.h"
 #include "app/input_summary.h"
 #include "app/session_files.h"
@@ -200,12 +201,16 @@ class Backend {
       if (sync_->published().valid) sims = sync_->published().enu_from_local;
     }
     std::vector<std::pair<TimestampNs, Rigid3d>> rows;
+    std::vector<MapFrameKeyframe> map_rows;
     for (const auto& [id, k] : keyframes_) {
+      map_rows.push_back({k.t_ns, k.map_id, k.local});
       const auto s = sims.find(k.map_id);
       if (s != sims.end()) rows.push_back({k.t_ns, s->second.TransformPose(k.local)});
     }
     std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::sort(map_rows.begin(), map_rows.end(), [](const auto& a, const auto& b) { return a.t_ns < b.t_ns; });
     WriteKeyframesCsv(out_dir + "/keyframes.csv", rows, enu_);
+    WriteKeyframesMapCsv(out_dir + "/keyframes_map.csv", map_rows);
     std::lock_guard<std::mutex> lock(sync_mutex_);
     std::ofstream json(out_dir + "/sync.json");
     json << SyncJson(*sync_);
@@ -232,6 +237,16 @@ class Backend {
     char busy[96];
     std::snprintf(busy, sizeof(busy), "back end: %.1f s busy during the flight, %.1f s final pass", busy_s_, final_s_);
     return s + busy;
+  }
+  // "" once georeferenced; else why not, for the user (TimeSync::ExplainNoGeoreference).
+  std::string NoGeoreferenceReason() const {
+    std::lock_guard<std::mutex> lock(sync_mutex_);
+    if (sync_->published().valid) return "";
+    if (sync_->history().empty()) {
+      return "no estimate was made: " + std::to_string(sync_->keyframes().size()) + " keyframes (at least " +
+             std::to_string(sync_->options().min_keyframes) + " needed)";
+    }
+    return sync_->ExplainNoGeoreference();
   }
   int64_t keyframes_in_mosaic() const {
     int64_t n = 0;
@@ -582,6 +597,21 @@ int64_t AlignPhotos(const RunArgs& args, const AppConfig& config, const Camera& 
   return n;
 }
 
+// The last lines and the exit status (app/README.md "Exit status"): 4 when the map could not
+// be georeferenced (the SLAM result is in keyframes_map.csv), 1 when nothing was blended.
+int FinalStatus(const Backend& backend, const std::string& out_dir) {
+  const std::string why = backend.NoGeoreferenceReason();
+  if (!why.empty()) {
+    std::printf("run: could not georeference the map: %s\n"
+                "run: session in %s holds keyframes_map.csv (the SLAM's keyframes in its own frame), keyframes.csv "
+                "(empty) and sync.json (every estimate and why it failed); no mosaic\n",
+                why.c_str(), out_dir.c_str());
+    return kExitNoGeoreference;
+  }
+  std::printf("run: session in %s (mosaic.vrt, tiles/, keyframes.csv, keyframes_map.csv, sync.json)\n", out_dir.c_str());
+  return backend.keyframes_in_mosaic() > 0 ? 0 : 1;
+}
+
 }  // namespace
 
 int RunRun(const RunArgs& args, const AppConfig& config) {
@@ -616,8 +646,7 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
     const double wall = Seconds(t0, Clock::now());
     std::printf("run: %s\nrun: %lld photos in %.1f s, %lld in the mosaic\n", backend.Report().c_str(),
                 static_cast<long long>(n), wall, static_cast<long long>(backend.keyframes_in_mosaic()));
-    std::printf("run: session in %s (mosaic.vrt, tiles/, keyframes.csv, sync.json)\n", args.out_dir.c_str());
-    return backend.keyframes_in_mosaic() > 0 ? 0 : 1;
+    return FinalStatus(backend, args.out_dir);
   }
   SlamOptions slam_options = config.slam;
   slam_options.deterministic = slam_options.deterministic || args.deterministic;
@@ -673,8 +702,7 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
   std::printf("run: %s\n%s\nrun: %lld frames in %.1f s (%.1f frames/s end to end), %lld keyframes in the mosaic\n",
               stats.BriefReport().c_str(), backend.Report().c_str(), static_cast<long long>(n), wall, n / wall,
               static_cast<long long>(backend.keyframes_in_mosaic()));
-  std::printf("run: session in %s (mosaic.vrt, tiles/, keyframes.csv, sync.json)\n", args.out_dir.c_str());
-  return backend.keyframes_in_mosaic() > 0 ? 0 : 1;
+  return FinalStatus(backend, args.out_dir);
 }
 
 }  // namespace orthofuse

@@ -10,7 +10,9 @@
 
 #include "app/app_config.h"
 #include "app/commands.h"
+#include "app/exit_codes.h"
 #include "app/run_command.h"
+#include "core/config.h"
 #include "core/trajectory_eval.h"
 #include "gps_sync/geodesy.h"
 #include "gps_sync/gps_log.h"
@@ -84,6 +86,53 @@ TEST(Run, RecoversTheClockOffsetAndGeoreferencesTheMosaic) {
   EXPECT_LT(e.horizontal_error_m.rmse, 2.0);
   EXPECT_LT(e.vertical_error_m.rmse, 3.0);
   EXPECT_LT(e.rotation_error_deg.rmse, 3.0);
+}
+
+// Lines of a CSV file after its header.
+int CsvRows(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  int rows = -1;
+  while (std::getline(in, line)) ++rows;
+  return rows;
+}
+
+// Issue 19: an MP4 (its clock from 0) and a GPS log on Unix time, 49 years apart, found with
+// no option given; a hint three hours off finds nothing, exits 4 ("could not georeference")
+// and says why, with the SLAM's keyframes still written in their own frame.
+TEST(Run, FindsAnMp4ClockDecadesFromTheGpsLogAndExplainsAHintThatMissesIt) {
+  const std::string flight = testing::MakeTempDir("run_mp4_flight");
+  SimulateArgs sim;
+  sim.out_dir = flight;
+  sim.force = true;
+  sim.sets = {"flight.duration_s=36", "flight.lane_length_m=100", "flight.fps=5", "world.margin_m=60",
+              "gps.formats=[csv]", "gps.t_vg_s=-1.3", "camera.format=mp4", "gps.lead_s=600", "gps.trail_s=300"};
+  ASSERT_EQ(RunSimulate(sim), 0);
+  double truth = 0.0;
+  ConfigNode::LoadFile(flight + "/truth/scenario.yaml").Section("truth").Get("t_vg_flight_clock_s", &truth);
+  ASSERT_GT(truth, 1.7e9);
+
+  const std::string session = testing::MakeTempDir("run_mp4_session");
+  RunArgs args;
+  args.input = flight;
+  args.out_dir = session;
+  args.force = true;
+  args.deterministic = true;
+  ASSERT_EQ(RunRun(args, DefaultAppConfig()), 0);
+  const std::string sync = ReadAll(session + "/sync.json");
+  EXPECT_NEAR(JsonNumber(sync, "t_vg_s"), truth, 0.1) << sync.substr(0, 800);
+  EXPECT_GT(CsvRows(session + "/keyframes.csv"), 20);
+  EXPECT_EQ(CsvRows(session + "/keyframes_map.csv"), CsvRows(session + "/keyframes.csv"));
+
+  AppConfig config = DefaultAppConfig();
+  config.sync.t_vg_hint_s = truth + 3 * 3600.0;
+  const std::string missed = testing::MakeTempDir("run_mp4_missed");
+  args.out_dir = missed;
+  EXPECT_EQ(RunRun(args, config), kExitNoGeoreference);
+  EXPECT_TRUE(fs::exists(missed + "/sync.json"));
+  EXPECT_EQ(CsvRows(missed + "/keyframes.csv"), 0);
+  EXPECT_GT(CsvRows(missed + "/keyframes_map.csv"), 20);
+  EXPECT_FALSE(fs::exists(missed + "/mosaic.vrt"));
 }
 
 // Brighton Beach: 18 DJI photos with EXIF GPS and gimbal attitude (real data). The photo

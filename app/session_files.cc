@@ -22,4 +22,18 @@ void WriteKeyframesCsv(const std::string& path, const std::vector<std::pair<Time
   if (!out) throw InputError(path, "write failed");
 }
 
+void WriteKeyframesMapCsv(const std::string& path, const std::vector<MapFrameKeyframe>& keyframes) {
+  std::ofstream out(path);
+  out << "time,map,x,y,z,qw,qx,qy,qz\n";
+  char buf[200];
+  for (const MapFrameKeyframe& k : keyframes) {
+    const Eigen::Vector3d& p = k.world_from_cam.translation;
+    const Eigen::Quaterniond& q = k.world_from_cam.rotation;
+    std::snprintf(buf, sizeof(buf), ",%d,%.6f,%.6f,%.6f,%.9f,%.9f,%.9f,%.9f\n", k.map_id, p.x(), p.y(), p.z(), q.w(),
+                  q.x(), q.y(), q.z());
+    out << FormatSeconds(k.t_ns) << buf;
+  }
+  if (!out) throw InputError(path, "write failed");
+}
+
 }  // namespace orthofuse

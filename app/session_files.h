@@ -16,4 +16,16 @@ namespace orthofuse {
 void WriteKeyframesCsv(const std::string& path, const std::vector<std::pair<TimestampNs, Rigid3d>>& keyframes,
                        const LocalEnu& enu);
 
+// One keyframe of a SLAM map in that map's own frame (arbitrary scale and orientation).
+struct MapFrameKeyframe {
+  TimestampNs t_ns = 0;
+  int map_id = 0;
+  Rigid3d world_from_cam;
+};
+
+// The session folder's keyframes_map.csv (`time,map,x,y,z,qw,qx,qy,qz`): every keyframe in
+// its SLAM map's frame, written whether or not the map could be georeferenced (the SLAM
+// result survives a failed time sync). Throws InputError naming the file on a write error.
+void WriteKeyframesMapCsv(const std::string& path, const std::vector<MapFrameKeyframe>& keyframes);
+
 }  // namespace orthofuse

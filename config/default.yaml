@@ -43,8 +43,18 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
                              # ones already, (0, 1]; 1 blends every keyframe
 
 sync:                  # `orthofuse run`: GPS-video time offset t_vg and the Sim3 to the Earth
-  search_window_s: 10.0    # t_vg is searched over +- this around the centre (the median t_g - t_v of
-                           # fixes with a video time, e.g. DJI SRT, else 0), seconds, >= 0
+  coarse: auto             # how t_vg is searched: auto = every offset at which the video overlaps the
+                           # GPS log, from the track's shape (the clocks may be hours apart);
+                           # window = only +- search_window_s around the median t_g - t_v of fixes
+                           # with a video time (DJI SRT), else around 0
+  search_window_s: 10.0    # coarse: window: t_vg is searched over +- this around that centre, s, >= 0
+  # t_vg_hint_s: 1780000002.5  # the user's t_vg (--t-vg-hint), s: search only +- t_vg_window_s around it
+  t_vg_window_s: 10.0      # half-width of the search around t_vg_hint_s, s, > 0 (--t-vg-window)
+  # prior_t_vg_s: 1780000000   # t_vg from the clocks' metadata (MP4 creation_time, EXIF time), s: picks
+                           # among offsets the data cannot tell apart, and is kept when t_vg is not
+                           # observable (a straight flight); clear data overrides it
+  prior_sigma_s: 60.0      # 1-sigma of that prior, s, > 0
+  ambiguity_ratio: 1.5     # offsets whose misfits are within this ratio are a tie the data cannot settle, >= 1
   default_hacc_m: 2.0      # horizontal 1-sigma per axis of a fix that reports none, m, > 0
   default_vacc_m: 4.0      # vertical 1-sigma of a fix that reports none, m, > 0
   outlier_gate_m: 10.0     # a fix farther than this (and 99.9 % unlikely) from the fit is rejected, m, > 0

@@ -13,10 +13,13 @@ orthofuse_add_library(
     gps_writers.cc
     gpx_reader.cc
     nmea_reader.cc
+    offset_search.cc
     srt_reader.cc
     sync_json.cc
     time_sync.cc
+    time_sync_coarse.cc
     time_sync_estimate.cc
+    time_sync_explain.cc
   PUBLIC_LINK
     orthofuse_core
     GeographicLib::GeographicLib
@@ -38,6 +41,8 @@ orthofuse_add_test(NAME gps_sync/gps_log SRCS gps_log_test.cc LINK orthofuse_gps
 orthofuse_add_test(NAME gps_sync/geodesy SRCS geodesy_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/time_sync SRCS time_sync_test.cc time_sync_testing.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/time_sync_publish SRCS time_sync_publish_test.cc time_sync_testing.cc
+                   LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/time_sync_coarse SRCS time_sync_coarse_test.cc time_sync_testing.cc
                    LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_track SRCS gps_track_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_extension_test.cc

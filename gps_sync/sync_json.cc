@@ -57,6 +57,8 @@ std::string GeorefFields(const Georeference& g, const std::string& indent) {
     << indent << "\"fixes_used\": " << g.fixes_used << ",\n"
     << indent << "\"fixes_rejected\": " << g.fixes_rejected << ",\n"
     << indent << "\"map_change_m\": " << JsonNumber(g.map_change_m) << ",\n"
+    << indent << "\"search_s\": " << JsonNumber(g.search_s) << ",\n"
+    << indent << "\"ambiguous\": " << Bool(g.ambiguous) << ",\n"
     << indent << "\"enu_from_local\": {";
   bool first = true;
   for (const auto& [map_id, sim] : g.enu_from_local) {
@@ -113,6 +115,8 @@ std::string SyncJson(const TimeSync& sync) {
     << JsonNumber(origin.alt_m) << "},\n"
     << "  \"search_center_s\": " << JsonNumber(sync.search_center_s()) << ",\n"
     << "  \"search_window_s\": " << JsonNumber(sync.options().search_window_s) << ",\n"
+    << "  \"coarse\": " << JsonString(sync.options().WindowSearch() ? "window" : "auto") << ",\n"
+    << "  \"search_seconds_total\": " << JsonNumber(sync.search_seconds()) << ",\n"
     << "  \"fixes_total\": " << sync.track().samples().size() << ",\n"
     << "  \"outages\": [";
   const auto outages = sync.track().Outages();

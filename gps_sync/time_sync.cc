@@ -20,10 +20,7 @@ namespace orthofuse {
 
 std::string Georeference::BriefReport() const {
   char buf[512];
-  if (!valid) {
-    std::snprintf(buf, sizeof(buf), "georeference: none (%s)", status.c_str());
-    return buf;
-  }
+  if (!valid) return "georeference: none (" + status + ")";
   char tvg[160];
   if (t_vg_known) {
     std::snprintf(tvg, sizeof(tvg), "t_vg %.3f s (known)", t_vg_s);
@@ -35,11 +32,10 @@ std::string Georeference::BriefReport() const {
   }
   std::snprintf(buf, sizeof(buf),
                 "georeference v%lld: %s, %zu map(s), rms %.2f m, %d kf, %d fixes (%d rejected), "
-                "vertical %s%s%s",
+                "vertical %s%s",
                 static_cast<long long>(version), tvg, enu_from_local.size(), residual_rms_m,
-                keyframes_used, fixes_used, fixes_rejected, vertical.c_str(),
-                status.empty() ? "" : "; ", status.c_str());
-  return buf;
+                keyframes_used, fixes_used, fixes_rejected, vertical.c_str(), ambiguous ? ", AMBIGUOUS" : "");
+  return std::string(buf) + (status.empty() ? "" : "; " + status);
 }
 
 bool TimeSyncOptions::Check(std::string* reason) const {
@@ -50,6 +46,28 @@ bool TimeSyncOptions::Check(std::string* reason) const {
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
   if (!(std::isfinite(search_window_s) && search_window_s >= 0.0)) {
     return fail("search_window_s", "must be >= 0", search_window_s);
+  }
+  if (coarse != "auto" && coarse != "window") {
+    *reason = "coarse: must be 'auto' or 'window', got '" + coarse + "'";
+    return false;
+  }
+  if (t_vg_hint_s && !std::isfinite(*t_vg_hint_s)) return fail("t_vg_hint_s", "must be finite", *t_vg_hint_s);
+  if (!positive(t_vg_window_s)) return fail("t_vg_window_s", "must be > 0", t_vg_window_s);
+  if (prior_t_vg_s && !std::isfinite(*prior_t_vg_s)) {
+    return fail("prior_t_vg_s", "must be finite", *prior_t_vg_s);
+  }
+  if (!positive(prior_sigma_s)) return fail("prior_sigma_s", "must be > 0", prior_sigma_s);
+  if (!(std::isfinite(ambiguity_ratio) && ambiguity_ratio >= 1.0)) {
+    return fail("ambiguity_ratio", "must be >= 1", ambiguity_ratio);
+  }
+  if (!(max_relative_misfit > 0.0 && max_relative_misfit <= 1.0)) {
+    return fail("max_relative_misfit", "must be in (0, 1]", max_relative_misfit);
+  }
+  if (!positive(refine_window_s)) return fail("refine_window_s", "must be > 0", refine_window_s);
+  std::string wide_reason;
+  if (!wide.Check(&wide_reason)) {
+    *reason = "wide." + wide_reason;
+    return false;
   }
   if (!positive(coarse_step_s)) return fail("coarse_step_s", "must be > 0", coarse_step_s);
   if (search_window_s / coarse_step_s > 1e5) {
@@ -124,28 +142,77 @@ TimeSyncOptions Checked(const TimeSyncOptions& options) {
 
 }  // namespace
 
+void LoadTimeSyncOptions(const ConfigNode& section, TimeSyncOptions* options) {
+  section.Get("coarse", &options->coarse);
+  section.Get("search_window_s", &options->search_window_s);
+  auto optional = [&section](const char* key, std::optional<double>* value) {
+    if (!section.Has(key)) return;
+    double v = 0.0;
+    section.Get(key, &v);
+    *value = v;
+  };
+  optional("t_vg_hint_s", &options->t_vg_hint_s);
+  section.Get("t_vg_window_s", &options->t_vg_window_s);
+  optional("prior_t_vg_s", &options->prior_t_vg_s);
+  section.Get("prior_sigma_s", &options->prior_sigma_s);
+  section.Get("ambiguity_ratio", &options->ambiguity_ratio);
+  section.Get("max_relative_misfit", &options->max_relative_misfit);
+  section.Get("default_hacc_m", &options->default_hacc_m);
+  section.Get("default_vacc_m", &options->default_vacc_m);
+  section.Get("outlier_gate_m", &options->outlier_gate_m);
+  section.Get("nadir_sigma_deg", &options->nadir_sigma_deg);
+  section.Validate(*options);
+}
+
 TimeSync::TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyncOptions& options)
     : options_(Checked(options)), enu_origin_(enu.origin()),
       track_(fixes, enu, options_.TrackOptions()) {
+  // DJI SRT fixes carry their video time: the median offset seeds the search.
+  std::optional<TimestampNs> srt;
+  std::vector<double> offsets;
+  const TimestampNs t0 = fixes.empty() ? 0 : fixes.front().t_g_ns;
+  for (const GpsFix& f : fixes) {
+    if (f.t_v_ns) offsets.push_back(NsToSeconds(f.t_g_ns - t0 - *f.t_v_ns));
+  }
+  if (!offsets.empty()) srt = t0 + SecondsToNs(Median(offsets));
   if (options_.known_t_vg_s) {
     center_ns_ = SecondsToNs(*options_.known_t_vg_s);
   } else if (options_.search_center_s) {
     center_ns_ = SecondsToNs(*options_.search_center_s);
-  } else {
-    // DJI SRT fixes carry their video time: the median offset seeds the search.
-    std::vector<double> offsets;
-    const TimestampNs t0 = fixes.empty() ? 0 : fixes.front().t_g_ns;
-    for (const GpsFix& f : fixes) {
-      if (f.t_v_ns) offsets.push_back(NsToSeconds(f.t_g_ns - t0 - *f.t_v_ns));
-    }
-    if (!offsets.empty()) center_ns_ = t0 + SecondsToNs(Median(offsets));
+  } else if (options_.t_vg_hint_s) {
+    center_ns_ = SecondsToNs(*options_.t_vg_hint_s);
+  } else if (srt) {
+    center_ns_ = *srt;
+  } else if (!options_.WindowSearch()) {
+    center_ns_ = t0;  // auto: offsets from the log's first fix keep the numbers small
+  }
+  if (options_.prior_t_vg_s) {
+    prior_ns_ = SecondsToNs(*options_.prior_t_vg_s);
+    prior_sigma_s_ = options_.prior_sigma_s;
+    prior_source_ = "prior_t_vg_s";
+  } else if (options_.t_vg_hint_s) {
+    prior_ns_ = SecondsToNs(*options_.t_vg_hint_s);
+    prior_sigma_s_ = options_.t_vg_window_s / 3.0;
+    prior_source_ = "the hint";
+  } else if (srt) {
+    prior_ns_ = *srt;
+    prior_sigma_s_ = 1.0;
+    prior_source_ = "the SRT's video times";
   }
   if (track_.num_dropped() > 0) {
     LOG(WARNING) << "TimeSync: " << track_.num_dropped() << " GPS fixes without a usable position";
   }
+  std::string search;
+  if (options_.WindowSearch() || options_.known_t_vg_s) {
+    search = FormatSeconds(center_ns_) + " s +- " + std::to_string(options_.search_window_s) + " s";
+  } else if (options_.t_vg_hint_s) {
+    search = FormatSeconds(center_ns_) + " s +- " + std::to_string(options_.t_vg_window_s) + " s (hint)";
+  } else {
+    search = "every offset at which the video overlaps the log";
+  }
   LOG(INFO) << "TimeSync: " << track_.samples().size() << " fixes, heights "
-            << ToString(track_.vertical()) << ", t_vg search centre "
-            << FormatSeconds(center_ns_) << " s +- " << options_.search_window_s << " s";
+            << ToString(track_.vertical()) << ", t_vg search: " << search
+            << (prior_ns_ ? ", prior " + FormatSeconds(*prior_ns_) + " s from " + prior_source_ : "");
 }
 
 void TimeSync::AddKeyframe(const SyncKeyframe& kf) {
@@ -205,6 +272,13 @@ bool TimeSync::Update(bool force) { return UpdateNow(force, false); }
 bool TimeSync::UpdateFinal() { return UpdateNow(true, true); }
 
 bool TimeSync::UpdateNow(bool force, bool final) {
+  const size_t estimates = history_.size();
+  const bool published = EstimateAndGate(force, final);
+  if (!published_.valid && history_.size() > estimates) published_.status = ExplainNoGeoreference();
+  return published;
+}
+
+bool TimeSync::EstimateAndGate(bool force, bool final) {
   const bool due = static_cast<int>(keyframes_.size()) >= options_.min_keyframes &&
                    (!ran_ || keyframes_added_ - added_at_last_run_ >= options_.every_n_keyframes);
   if (!force && !due) return false;
@@ -213,7 +287,7 @@ bool TimeSync::UpdateNow(bool force, bool final) {
   const bool local = !final && have_observable_ && options_.local_search_s > 0.0 &&
                      local_searches_ + 1 < options_.full_search_every;
   local_searches_ = local ? local_searches_ + 1 : 0;
-  Georeference g = Estimate(local);
+  Georeference g = Estimate(local, final);
   g.keyframes_total = static_cast<int>(keyframes_.size());
   g.version = published_.version;
   char buf[160];

@@ -8,11 +8,13 @@
 #include <string>
 #include <vector>
 
+#include "core/config.h"
 #include "core/sim3.h"
 #include "core/time.h"
 #include "gps_sync/geodesy.h"
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/gps_track.h"
+#include "gps_sync/offset_search.h"
 
 namespace orthofuse {
 
@@ -51,7 +53,35 @@ struct SyncKeyframe {
 };
 
 struct TimeSyncOptions {
-  double search_window_s = 10.0;  // coarse search of t_vg over centre +- this, s, >= 0
+  // How a full search looks for t_vg. "auto": over every offset at which the video's span
+  // overlaps the GPS log's (offset_search.h: the track's shape scored at every lag, the best
+  // peaks refined by the Umeyama grid), so the two clocks may be hours apart (an unset camera
+  // clock, a time zone, a separate recorder). "window": only search_center_s +-
+  // search_window_s (the search before issue 19). search_center_s set also means "window".
+  std::string coarse = "auto";
+  // The user's t_vg, s (`--t-vg-hint`): the search covers t_vg_hint_s +- t_vg_window_s only
+  // (auto search), and the hint is the offset kept while t_vg is not observable.
+  std::optional<double> t_vg_hint_s;
+  double t_vg_window_s = 10.0;  // half-width around the hint, s, > 0 (`--t-vg-window`)
+  // A prior on t_vg from the clocks' metadata (an MP4's creation_time minus the GPS epoch, a
+  // photo's EXIF time, ...), s: among offsets the data cannot tell apart (ambiguity_ratio) the
+  // one nearest to it wins, and it is the offset kept while t_vg is not observable. Clear
+  // data overrides it however far off it is (a time zone). Unset: DJI SRT fixes' video times
+  // give one (prior_sigma_s 1 s) when there are some.
+  std::optional<double> prior_t_vg_s;
+  double prior_sigma_s = 60.0;  // its 1-sigma, s, > 0: it settles a tie when one tied offset is within 3 sigma
+  // Two offsets whose relative misfits (score / spread of the fixes) are within this ratio
+  // cannot be told apart by the data, >= 1. A flight that repeats its pattern (a lawnmower
+  // longer than the video) can fit at each repetition; without a prior such a tie is not
+  // published until the final estimate.
+  double ambiguity_ratio = 1.5;
+  // The best offset must leave at most this fraction of the GPS track's variance unexplained
+  // (Candidate::RelativeMisfit), in (0, 1]: a hover, a parked drone or a log of another
+  // flight explains ~1 at every offset, and its "best" offset is noise.
+  double max_relative_misfit = 0.25;
+  OffsetSearchOptions wide;        // the auto search's resampling and peaks
+  double refine_window_s = 2.0;    // each wide peak is refined by the grid over +- this, s, > 0
+  double search_window_s = 10.0;  // window search of t_vg over centre +- this, s, >= 0
   double coarse_step_s = 0.2;     // grid step of the coarse search, s, > 0 (then refined /10)
   // Once an estimate has found t_vg observable, the coarse search of the next ones looks only
   // this far around it, s, >= 0 (0: the whole window every time): the grid over the whole
@@ -63,6 +93,8 @@ struct TimeSyncOptions {
   // Centre of the search, s. Unset: the median of (t_g - t_v) of fixes that carry a video
   // time (DJI SRT), else 0 (both clocks start together to within the window).
   std::optional<double> search_center_s;
+  // True for the window search (coarse "window" or search_center_s set).
+  bool WindowSearch() const { return coarse == "window" || search_center_s.has_value(); }
   double default_hacc_m = 2.0;  // horizontal 1-sigma per axis when a fix reports none, m, > 0
   double default_vacc_m = 4.0;  // vertical 1-sigma when a fix reports none, m, > 0
   // A fix is rejected (and counted) when its residual exceeds this distance AND its
@@ -107,6 +139,12 @@ struct TimeSyncOptions {
   GpsTrackOptions TrackOptions() const;
 };
 
+// Reads the `sync` YAML section (coarse, search_window_s, t_vg_hint_s, t_vg_window_s,
+// prior_t_vg_s, prior_sigma_s, ambiguity_ratio, max_relative_misfit, default_hacc_m,
+// default_vacc_m, outlier_gate_m, nadir_sigma_deg; the other fields keep their values) and
+// validates it (InputError naming file, line and key).
+void LoadTimeSyncOptions(const ConfigNode& section, TimeSyncOptions* options);
+
 struct Georeference {
   bool valid = false;
   int64_t version = 0;  // increments at each publication (0: nothing published yet)
@@ -128,6 +166,8 @@ struct Georeference {
   int keyframes_total = 0;      // keyframes known when estimated
   double map_change_m = 0.0;    // largest keyframe-centre move against the published one, m
   bool published = false;       // this estimate was published
+  double search_s = 0.0;        // wall time of this estimate's coarse search (wide + grid), s
+  bool ambiguous = false;       // several offsets fit about equally (see TimeSyncOptions::ambiguity_ratio)
   std::string status;           // why (not) published, or why the estimate failed
   std::string BriefReport() const;
 };
@@ -168,6 +208,14 @@ class TimeSync {
   // GPS secant over +-2 s).
   bool GpsAtVideoTime(TimestampNs t_v_ns, Eigen::Vector3d* p_in_enu,
                       Eigen::Matrix3d* covariance) const;
+  // Why nothing is published yet, in words for the user: the last estimate's reason, the
+  // spans of both clocks (the keyframes' on the video clock, the usable fixes' on the GPS
+  // clock, with UTC dates for epoch clocks), how far apart they are, the offsets searched and
+  // the option that would widen the search. While nothing is published, published().status
+  // holds this too. "" once a georeference is published.
+  std::string ExplainNoGeoreference() const;
+  // Wall time spent in coarse searches (wide + grid) over all estimates so far, s.
+  double search_seconds() const { return search_seconds_; }
   // Every estimate, published or not (Georeference::published, ::status say why).
   const std::vector<Georeference>& history() const { return history_; }
 
@@ -179,8 +227,10 @@ class TimeSync {
 
  private:
   bool UpdateNow(bool force, bool final);
-  // `local`: the coarse search around the last observable t_vg (local_search_s).
-  Georeference Estimate(bool local);
+  bool EstimateAndGate(bool force, bool final);
+  // `local`: the coarse search around the last observable t_vg (local_search_s); `final`:
+  // the last estimate (an ambiguous offset is then published with a warning, not held).
+  Georeference Estimate(bool local, bool final);
   double MapChange(const Georeference& candidate) const;
   void Publish(Georeference candidate);
 
@@ -188,6 +238,14 @@ class TimeSync {
   Geodetic enu_origin_;
   GpsTrack track_;
   TimestampNs center_ns_ = 0;
+  // The prior on t_vg (prior_t_vg_s, else the hint, else DJI SRT's video times) and its sigma.
+  std::optional<TimestampNs> prior_ns_;
+  double prior_sigma_s_ = 0.0;
+  std::string prior_source_;  // where the prior came from, for messages
+  double search_seconds_ = 0.0;
+  // Offsets the last full search covered (t_vg, ns); equal when none ran.
+  bool searched_ = false;
+  TimestampNs searched_lo_ns_ = 0, searched_hi_ns_ = 0;
   std::map<int64_t, SyncKeyframe> keyframes_;
   int64_t keyframes_added_ = 0;  // AddKeyframe calls with a new id
   int64_t added_at_last_run_ = 0;

@@ -18,25 +18,16 @@
 #include <stdexcept>
 
 #include "core/median.h"
+#include "gps_sync/time_sync_internal.h"
 
 namespace orthofuse {
+using namespace time_sync_internal;  // NOLINT: this file implements them
 namespace {
 
 // Fixes closer than this (s) to an end of a map trajectory are not paired: the fine fit moves
 // t_vg, and a fix whose evaluation time slid off the curve would fail the cost.
 constexpr double kEdgeMarginS = 0.3;
-// Fewer pairs than this in a map: the map is not fitted at that offset.
-constexpr int kMinPairsPerMap = 6;
 
-// One SLAM map's keyframe trajectory on the video clock (seconds from the earliest keyframe).
-struct MapTrack {
-  int map_id = 0;
-  HermiteTrack track;
-  std::vector<Eigen::Vector3d> positions;
-  std::vector<TimestampNs> t_v_ns;
-  std::vector<Eigen::Vector3d> axes;  // unit viewing directions of the keyframes that have one
-  double nadir_inv_sigma = 0.0;       // > 0: the nadir prior holds this map's tilt (1 / rad)
-};
 
 // A fix paired with a map: the map trajectory is evaluated at t_base_s - dt.
 struct Pair {
@@ -106,35 +97,6 @@ struct NadirCost {
   double inv_sigma_;
 };
 
-// Umeyama with inlier gating: refit on the points within max(gate, 3 robust sigmas), three
-// times. *score = mean of min(r, gate)^2 over all points (truncated quadratic, comparable
-// across candidate offsets because it is a mean).
-bool RobustUmeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
-                   double gate_m, Sim3d* dst_from_src, double* score) {
-  Sim3d sim;
-  if (!UmeyamaFit(src, dst, true, &sim)) return false;
-  std::vector<double> r(src.size());
-  for (int iter = 0; iter < 3; ++iter) {
-    for (size_t i = 0; i < src.size(); ++i) r[i] = (sim * src[i] - dst[i]).norm();
-    const double gate = std::max(gate_m, 3.0 * 1.4826 * Median(r));
-    std::vector<Eigen::Vector3d> s_in, d_in;
-    for (size_t i = 0; i < src.size(); ++i) {
-      if (r[i] <= gate) {
-        s_in.push_back(src[i]);
-        d_in.push_back(dst[i]);
-      }
-    }
-    if (s_in.size() < 3 || !UmeyamaFit(s_in, d_in, true, &sim)) break;
-  }
-  double sum = 0.0;
-  for (size_t i = 0; i < src.size(); ++i) {
-    const double ri = std::min((sim * src[i] - dst[i]).norm(), gate_m);
-    sum += ri * ri;
-  }
-  *score = sum / static_cast<double>(src.size());
-  *dst_from_src = sim;
-  return true;
-}
 
 // Second / first singular value of the centred points (0 for fewer than 3).
 double Planarity(const std::vector<Eigen::Vector3d>& p) {
@@ -149,68 +111,7 @@ double Planarity(const std::vector<Eigen::Vector3d>& p) {
   return s[0] > 0.0 ? s[1] / s[0] : 0.0;
 }
 
-// The map (index) and local position of the trajectory at t; also requires the curve at
-// t +- margin so that the fine fit may move t.
-bool Lookup(const std::vector<MapTrack>& maps, double t_s, double margin_s, int* map,
-            Eigen::Vector3d* p_local) {
-  for (size_t m = 0; m < maps.size(); ++m) {
-    if (!maps[m].track.Evaluate(t_s, p_local)) continue;
-    if (margin_s > 0.0 && (!maps[m].track.Evaluate(t_s - margin_s, nullptr) ||
-                           !maps[m].track.Evaluate(t_s + margin_s, nullptr))) {
-      continue;
-    }
-    *map = static_cast<int>(m);
-    return true;
-  }
-  return false;
-}
 
-struct Candidate {
-  double dt = 0.0;
-  double score = std::numeric_limits<double>::infinity();
-  int pairs = 0;
-  std::map<int, Sim3d> sims;  // by map index
-};
-
-Candidate EvaluateOffset(double dt, const std::vector<MapTrack>& maps,
-                         const std::vector<GpsSample>& samples, const std::vector<double>& t_base,
-                         double gate_m) {
-  Candidate c;
-  c.dt = dt;
-  std::vector<std::vector<Eigen::Vector3d>> src(maps.size()), dst(maps.size());
-  for (size_t i = 0; i < samples.size(); ++i) {
-    int m = 0;
-    Eigen::Vector3d p;
-    if (!Lookup(maps, t_base[i] - dt, 0.0, &m, &p)) continue;
-    src[m].push_back(p);
-    dst[m].push_back(samples[i].p_in_enu);
-  }
-  double sum = 0.0;
-  for (size_t m = 0; m < maps.size(); ++m) {
-    if (static_cast<int>(src[m].size()) < kMinPairsPerMap) continue;
-    Sim3d sim;
-    double score = 0.0;
-    if (!RobustUmeyama(src[m], dst[m], gate_m, &sim, &score)) continue;
-    c.sims[static_cast<int>(m)] = sim;
-    sum += score * static_cast<double>(src[m].size());
-    c.pairs += static_cast<int>(src[m].size());
-  }
-  if (c.pairs > 0) c.score = sum / c.pairs;
-  return c;
-}
-
-// Best candidate of a grid, among those that pair at least half the fixes of the best-paired
-// one (a candidate sliding the trajectory off the log must not win on a few points).
-Candidate BestOf(const std::vector<Candidate>& cands) {
-  int max_pairs = 0;
-  for (const auto& c : cands) max_pairs = std::max(max_pairs, c.pairs);
-  Candidate best;
-  for (const auto& c : cands) {
-    if (c.pairs * 2 < max_pairs || c.pairs < kMinPairsPerMap) continue;
-    if (c.score < best.score) best = c;
-  }
-  return best;
-}
 
 }  // namespace
 
@@ -389,8 +290,8 @@ double OffsetSigma(ceres::Problem* problem, FineFit* fit) {
 // One trajectory per SLAM map on seconds from the earliest keyframe (*kf_origin); maps with
 // fewer than 3 keyframes or collinear ones are left out and named in *notes.
 std::vector<MapTrack> BuildMapTracks(const std::map<int64_t, SyncKeyframe>& keyframes,
-                                     const TimeSyncOptions& options, TimestampNs* kf_origin,
-                                     std::string* notes) {
+                                     const TimeSyncOptions& options, bool allow_collinear,
+                                     TimestampNs* kf_origin, std::string* notes) {
   *kf_origin = keyframes.begin()->second.t_v_ns;
   std::map<int, std::vector<const SyncKeyframe*>> by_map;
   for (const auto& [id, kf] : keyframes) {
@@ -413,7 +314,19 @@ std::vector<MapTrack> BuildMapTracks(const std::map<int64_t, SyncKeyframe>& keyf
       if (kf->optical_axis_in_local.squaredNorm() > 0.0) mt.axes.push_back(kf->optical_axis_in_local.normalized());
     }
     const double planarity = Planarity(mt.positions);
-    if (mt.positions.size() < 3 || planarity <= options.min_planarity) {
+    // A straight flight: the rotation about the line comes from the nadir prior alone, so
+    // the map is fitted only when its keyframes look (and the prior is on), and only by the
+    // final estimate: during the flight a straight first lane waits for the first turn.
+    constexpr int kMinAxes = 5;
+    mt.collinear = allow_collinear && planarity <= options.min_planarity && mt.positions.size() >= 3 &&
+                   static_cast<int>(mt.axes.size()) >= kMinAxes && options.nadir_sigma_deg > 0.0;
+    if (mt.collinear) {
+      mt.nadir_inv_sigma = 180.0 / (M_PI * options.nadir_sigma_deg);
+      std::snprintf(buf, sizeof(buf), "%smap %d collinear (planarity %.2g): rotation about the line from the nadir prior",
+                    notes->empty() ? "" : "; ", map_id, planarity);
+      *notes += buf;
+    }
+    if (!mt.collinear && (mt.positions.size() < 3 || planarity <= options.min_planarity)) {
       std::snprintf(buf, sizeof(buf), "%smap %d not fitted: %zu keyframes, %s (planarity %.2g)",
                     notes->empty() ? "" : "; ", map_id, mt.positions.size(),
                     mt.positions.size() < 3 ? "too few" : "collinear", planarity);
@@ -426,30 +339,6 @@ std::vector<MapTrack> BuildMapTracks(const std::map<int64_t, SyncKeyframe>& keyf
   return maps;
 }
 
-// Coarse search: the grid over `centre_dt` +- `half_window_s` (offsets from the search
-// centre; kept inside the window), then a grid ten times finer around the best; the single
-// offset 0 when t_vg is known.
-Candidate CoarseSearch(const std::vector<MapTrack>& maps, const std::vector<GpsSample>& samples,
-                       const std::vector<double>& t_base, const TimeSyncOptions& options,
-                       double centre_dt, double half_window_s) {
-  const double gate = options.outlier_gate_m;
-  if (options.known_t_vg_s) return EvaluateOffset(0.0, maps, samples, t_base, gate);
-  const double step = options.coarse_step_s;
-  std::vector<Candidate> cands;
-  const int n = static_cast<int>(std::floor(half_window_s / step + 1e-9));
-  for (int k = -n; k <= n; ++k) {
-    const double dt = centre_dt + k * step;
-    if (std::abs(dt) > options.search_window_s + 1e-9) continue;
-    cands.push_back(EvaluateOffset(dt, maps, samples, t_base, gate));
-  }
-  Candidate best = BestOf(cands);
-  if (best.sims.empty()) return best;
-  cands.clear();
-  for (int k = -10; k <= 10; ++k) {
-    cands.push_back(EvaluateOffset(best.dt + k * step / 10.0, maps, samples, t_base, gate));
-  }
-  return BestOf(cands);
-}
 
 // Two rounds of pair + solve + classify from the current fit; the second round without the
 // outliers of the first. False when a solve fails or too few fixes pair.
@@ -490,7 +379,7 @@ bool ChooseNadirPrior(std::vector<MapTrack>* maps, const std::vector<GpsSample>&
   char buf[240];
   for (size_t m = 0; m < maps->size(); ++m) {
     MapTrack& mt = (*maps)[m];
-    if (static_cast<int>(mt.axes.size()) < kMinAxes) continue;
+    if (static_cast<int>(mt.axes.size()) < kMinAxes || mt.collinear) continue;
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (const Eigen::Vector3d& a : mt.axes) mean += a;
     const Eigen::Vector3d down_local = fit->sims[m].Get().rotation * mean.normalized();
@@ -521,9 +410,17 @@ bool ChooseNadirPrior(std::vector<MapTrack>* maps, const std::vector<GpsSample>&
   return any;
 }
 
+// Half-width of the offsets searched around the centre, s: the window (window search), the
+// hint's window, else unbounded (the auto search bounds itself by the tracks' overlap).
+double SearchHalfWidth(const TimeSyncOptions& options) {
+  if (options.WindowSearch()) return options.search_window_s;
+  if (options.t_vg_hint_s) return options.t_vg_window_s;
+  return std::numeric_limits<double>::infinity();
+}
+
 }  // namespace
 
-Georeference TimeSync::Estimate(bool local) {
+Georeference TimeSync::Estimate(bool local, bool final) {
   Georeference g;
   g.vertical = ToString(track_.vertical());
   const std::vector<GpsSample>& samples = track_.samples();
@@ -538,7 +435,7 @@ Georeference TimeSync::Estimate(bool local) {
   TimestampNs kf_origin = 0;
   std::string notes;
   char buf[200];
-  std::vector<MapTrack> maps = BuildMapTracks(keyframes_, options_, &kf_origin, &notes);
+  std::vector<MapTrack> maps = BuildMapTracks(keyframes_, options_, final, &kf_origin, &notes);
   if (maps.empty()) {
     g.status = "no map to fit: " + notes;
     return g;
@@ -549,13 +446,37 @@ Georeference TimeSync::Estimate(bool local) {
   }
 
   const bool known = options_.known_t_vg_s.has_value();
-  const Candidate best =
-      local ? CoarseSearch(maps, samples, t_base, options_, NsToSeconds(observable_t_vg_ns_ - center_ns_),
-                           options_.local_search_s)
-            : CoarseSearch(maps, samples, t_base, options_, 0.0, options_.search_window_s);
+  const std::optional<double> prior_dt =
+      prior_ns_ ? std::optional<double>(NsToSeconds(*prior_ns_ - center_ns_)) : std::nullopt;
+  const double window = SearchHalfWidth(options_);
+  const WideOutcome coarse = CoarseStage(
+      maps, track_, t_base, options_,
+      local ? std::optional<double>(NsToSeconds(observable_t_vg_ns_ - center_ns_)) : std::nullopt,
+      -window, window, prior_dt);
+  const Candidate& best = coarse.best;
+  g.search_s = coarse.seconds;
+  search_seconds_ += coarse.seconds;
+  if (!local && !known) {
+    // The window asked for (window search, hint), else the offsets the wide search covered.
+    const bool bounded = std::isfinite(window);
+    if (bounded || coarse.hi >= coarse.lo) {
+      searched_ = true;
+      searched_lo_ns_ = center_ns_ + SecondsToNs(bounded ? -window : coarse.lo);
+      searched_hi_ns_ = center_ns_ + SecondsToNs(bounded ? window : coarse.hi);
+    }
+  }
+  if (!coarse.note.empty()) notes += (notes.empty() ? "" : "; ") + coarse.note;
   if (best.sims.empty()) {
-    g.status = "GPS and keyframes do not overlap in time within the search window";
+    g.status = options_.WindowSearch()
+                   ? "GPS and keyframes do not overlap in time within the search window"
+                   : options_.t_vg_hint_s ? "no offset within the hint's window fits the keyframes to the GPS track"
+                                          : "no offset fits the keyframes to the GPS track";
     if (!notes.empty()) g.status += "; " + notes;
+    return g;
+  }
+  g.ambiguous = coarse.ambiguous;
+  if (coarse.ambiguous && !final) {
+    g.status = "held: t_vg ambiguous; " + notes;
     return g;
   }
   // Keep the maps the coarse stage could fit.
@@ -612,29 +533,58 @@ Georeference TimeSync::Estimate(bool local) {
     g.t_vg_sigma_s = sigma;
     g.t_vg_observable = std::isfinite(g.t_vg_vif) && g.t_vg_vif <= options_.max_t_vg_vif &&
                         std::isfinite(sigma) && sigma <= options_.max_t_vg_sigma_s;
-    const double edge = options_.search_window_s - 0.5 * options_.coarse_step_s;
-    if (g.t_vg_observable && options_.search_window_s > 0.0 && std::abs(fit.dt[0]) >= edge) {
+    const double edge = window - 0.5 * options_.coarse_step_s;
+    if (g.t_vg_observable && std::isfinite(window) && window > 0.0 && std::abs(fit.dt[0]) >= edge) {
       std::snprintf(buf, sizeof(buf),
                     "t_vg %.3f s from the search centre, at the edge of the window (+-%.1f s): "
-                    "the offset is probably outside; widen search_window_s or set "
-                    "search_center_s", fit.dt[0], options_.search_window_s);
+                    "the offset is probably outside; %s", fit.dt[0], window,
+                    options_.t_vg_hint_s ? "widen t_vg_window_s (--t-vg-window) or drop the hint"
+                                         : "widen search_window_s, set search_center_s, or use coarse: auto");
       g.status = buf;
+      return g;
+    }
+    if (g.t_vg_observable && coarse.ambiguous && !prior_dt) {
+      // The final estimate of a flight that fits at several offsets (a pattern repeated
+      // within the log): the fine fit is sure of the one it was handed, the data is not.
+      g.status = "t_vg ambiguous: " + notes +
+                 "; give --t-vg-hint S (sync.t_vg_hint_s) or sync.prior_t_vg_s (e.g. the video's creation time)";
+      return g;
+    }
+    if (!g.t_vg_observable && !options_.WindowSearch() && !prior_dt &&
+        !(published_.valid && published_.t_vg_observable)) {
+      // A straight or hovering flight, or a constant-speed circle: any offset along the track
+      // fits as well, and there is nothing to keep t_vg at.
+      std::snprintf(buf, sizeof(buf),
+                    "t_vg not observable (vif %.3g, sigma %.3g s: a straight, circling or hovering flight) and no "
+                    "prior to keep it at; give --t-vg-hint S (sync.t_vg_hint_s) or sync.prior_t_vg_s",
+                    g.t_vg_vif, g.t_vg_sigma_s);
+      g.status = buf + (notes.empty() ? "" : "; " + notes);
       return g;
     }
     if (!g.t_vg_observable) {
       // Do not invent an offset: keep the last observable one (same clocks), else the prior,
-      // and fit the Sim3s alone.
+      // else (window search) the search centre, and fit the Sim3s alone.
       g.t_vg_sigma_s = std::numeric_limits<double>::quiet_NaN();
-      fit.dt[0] = (published_.valid && published_.t_vg_observable)
-                      ? NsToSeconds(published_t_vg_ns_ - center_ns_) : 0.0;
+      std::string kept;
+      if (published_.valid && published_.t_vg_observable) {
+        fit.dt[0] = NsToSeconds(published_t_vg_ns_ - center_ns_);
+        kept = "the last observable offset";
+      } else if (prior_dt) {
+        fit.dt[0] = *prior_dt;
+        kept = "the prior (" + prior_source_ + ")";
+      } else {
+        fit.dt[0] = 0.0;
+        kept = "the search centre";
+      }
       std::fill(inlier.begin(), inlier.end(), true);
-      if (!FitRounds(fitted, samples, t_base, false, 0.0, options_, &fit, &inlier, &pairs, &cls)) {
-        g.status = "Sim3 fit at the prior offset failed";
+      const bool ok = FitRounds(fitted, samples, t_base, false, 0.0, options_, &fit, &inlier, &pairs, &cls);
+      if (!ok) {
+        g.status = "Sim3 fit at " + kept + " failed";
         return g;
       }
-      std::snprintf(buf, sizeof(buf), "%st_vg not observable (vif %.3g): kept at the prior",
+      std::snprintf(buf, sizeof(buf), "%st_vg not observable (vif %.3g): kept at ",
                     notes.empty() ? "" : "; ", g.t_vg_vif);
-      notes += buf;
+      notes += buf + kept;
     }
   }
   // Results; the GPS track forgets the outliers among the fixes this fit judged.

@@ -315,7 +315,9 @@ TEST(TimeSync, BadInputDoesNotCrash) {
   // Keyframes and fixes that never overlap in time within the window.
   const Scenario sc = LawnmowerScenario(500.0, 5);
   const SimData d = Simulate(sc);
-  TimeSync apart(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  TimeSyncOptions window;
+  window.coarse = "window";  // the auto search would find it
+  TimeSync apart(d.fixes, LocalEnu(kOrigin), window);
   SyncKeyframe bad = d.keyframes[0];
   bad.position_in_local = Eigen::Vector3d(std::nan(""), 0, 0);
   apart.AddKeyframe(bad);  // ignored
@@ -330,7 +332,9 @@ TEST(TimeSync, BadInputDoesNotCrash) {
 TEST(TimeSync, OffsetOutsideTheWindowIsNotPublished) {
   const Scenario sc = LawnmowerScenario(13.0, 6);
   const SimData d = Simulate(sc);
-  TimeSync sync(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());  // +-10 s
+  TimeSyncOptions window;
+  window.coarse = "window";  // +-10 s (the auto search finds it: TimeSyncCoarse tests)
+  TimeSync sync(d.fixes, LocalEnu(kOrigin), window);
   RunBatch(&sync, d);
   EXPECT_FALSE(sync.published().valid);
   // Either the coarse optimum sits at the window's edge, or the best fit inside the window
@@ -338,7 +342,7 @@ TEST(TimeSync, OffsetOutsideTheWindowIsNotPublished) {
   const std::string& status = sync.history().back().status;
   EXPECT_TRUE(status.find("edge of the window") != std::string::npos ||
               status.find("fixes rejected") != std::string::npos) << status;
-  TimeSyncOptions wide;
+  TimeSyncOptions wide = window;
   wide.search_window_s = 20.0;
   TimeSync ok(d.fixes, LocalEnu(kOrigin), wide);
   RunBatch(&ok, d);

@@ -63,7 +63,8 @@ SimData Simulate(const Scenario& sc) {
   SimData d;
   Rng rng(sc.seed);
   const LocalEnu enu(kOrigin);
-  const double end = std::min(sc.gps_end_v_s, sc.duration_s + 10.0);
+  // Unset (1e9): the log ends 10 s after the video; set: where it says (an hour-long log).
+  const double end = sc.gps_end_v_s >= 1e8 ? sc.duration_s + 10.0 : sc.gps_end_v_s;
   auto add_fix = [&](double t_v) {
     if (t_v >= sc.outage_start_v_s && t_v < sc.outage_end_v_s) return;
     Eigen::Vector3d p = sc.truth(t_v) +

@@ -48,7 +48,7 @@ struct Scenario {
   double t_vg_s = 0.0;           // t_g = t_v + t_vg
   double gps_rate_hz = 5.0;
   double gps_start_v_s = -10.0;  // GPS span on the video clock
-  double gps_end_v_s = 1e9;
+  double gps_end_v_s = 1e9;      // unset (>= 1e8): duration_s + 10
   double hacc_m = 2.0, vacc_m = 4.0;
   double outlier_fraction = 0.0;  // fixes jumped by 100 m
   double outage_start_v_s = 0.0, outage_end_v_s = 0.0;  // no fixes in between
