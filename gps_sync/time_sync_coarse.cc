@@ -258,21 +258,23 @@ namespace {
 size_t ChooseCandidate(const std::vector<Candidate>& c, const TimeSyncOptions& options,
                        std::optional<double> prior_dt, bool* ambiguous, std::string* note) {
   std::vector<size_t> tied;
-  int max_pairs = 0;
+  double max_coverage = 0.0;
   for (size_t k = 0; k < c.size(); ++k) {
     if (c[k].RelativeMisfit() <= options.ambiguity_ratio * c[0].RelativeMisfit()) {
       tied.push_back(k);
-      max_pairs = std::max(max_pairs, c[k].pairs);
+      max_coverage = std::max(max_coverage, c[k].coverage);
     }
   }
   char buf[240];
-  // A log normally covers the whole video: among offsets that fit alike, those that leave
-  // over a tenth of it without GPS (a pattern repeated past the log's end) give way.
+  // A log normally spans the whole video: among offsets that fit alike, those that put over
+  // a tenth more of it outside the log's span (a pattern repeated past the log's end) give
+  // way. Outages inside the log do not count against an offset.
   const size_t num_tied = tied.size();
-  tied.erase(std::remove_if(tied.begin(), tied.end(), [&](size_t k) { return c[k].pairs < 0.9 * max_pairs; }),
+  tied.erase(std::remove_if(tied.begin(), tied.end(),
+                            [&](size_t k) { return c[k].coverage < max_coverage - 0.1; }),
              tied.end());
   if (tied.size() < num_tied) {
-    std::snprintf(buf, sizeof(buf), "; %zu offsets that fit as well leave more of the video without GPS",
+    std::snprintf(buf, sizeof(buf), "; %zu offsets that fit as well put more of the video outside the log",
                   num_tied - tied.size());
     *note += buf;
   }
@@ -343,7 +345,10 @@ WideOutcome SearchWide(const std::vector<MapTrack>& maps, const GpsTrack& track,
   const double half = std::max(options.refine_window_s, 2.0 * wide.step_s);
   for (const OffsetPeak& p : wide.peaks) {
     Candidate c = CoarseSearch(maps, track.samples(), t_base, options, p.offset_s, half, out.lo, out.hi);
-    if (!c.sims.empty()) refined.push_back(std::move(c));
+    if (c.sims.empty()) continue;
+    const double inside = std::min(in.gps_t_s.back(), v1 + c.dt) - std::max(in.gps_t_s.front(), v0 + c.dt);
+    c.coverage = v1 > v0 ? std::clamp(inside / (v1 - v0), 0.0, 1.0) : 1.0;
+    refined.push_back(std::move(c));
   }
   int max_pairs = 0;
   for (const Candidate& c : refined) max_pairs = std::max(max_pairs, c.pairs);

@@ -46,6 +46,9 @@ struct Candidate {
   double trimmed = std::numeric_limits<double>::infinity();
   double spread = 0.0;  // mean squared distance of the paired fixes from their map's mean, m^2
   int pairs = 0;
+  // Fraction of the maps' time span that falls within the GPS log's span at this offset
+  // (outages inside the log count as covered); set by SearchWide.
+  double coverage = 1.0;
   std::map<int, Sim3d> sims;  // by map index
   // trimmed / spread: the fraction of the GPS track's variance the fit leaves unexplained
   // (comparable between offsets far apart; ~1 where the GPS sits still).

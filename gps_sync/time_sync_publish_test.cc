@@ -195,7 +195,12 @@ TEST(TimeSync, MapRestartedInAnOutageRejoinsWhenFixesReturn) {
   sc.map_switch_v_s = 100.0;
   sc.map_gap_s = 5.0;
   const SimData d = Simulate(sc);
-  TimeSync sync(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  // Map 0 alone (0-95 s, GPS for 60 s of it) fits the lawnmower one period (98.9 s) later as
+  // well, so the search over every offset holds it as ambiguous; a prior settles it.
+  TimeSyncOptions o;
+  o.prior_t_vg_s = sc.t_vg_s + 3.0;
+  o.prior_sigma_s = 10.0;
+  TimeSync sync(d.fixes, LocalEnu(kOrigin), o);
   size_t i = 0;
   for (; NsToSeconds(d.keyframes[i].t_v_ns) < 115.0; ++i) sync.AddKeyframe(d.keyframes[i]);
   sync.Update(true);

@@ -144,20 +144,29 @@ TEST(TimeSync, StraightFlightIsNotObservable) {
 
 TEST(TimeSync, ConstantSpeedCircleIsNotObservable) {
   // On a circle at constant speed a time shift is a rotation about the centre: the Sim3
-  // absorbs it exactly. The offset must be reported unobservable and kept at the prior.
+  // absorbs it exactly. The offset must be reported unobservable and kept at the prior;
+  // without one (the search over every offset) nothing is published, and the status says
+  // what to give.
   Scenario sc;
   sc.truth = Circle();
   sc.duration_s = 120.0;
   sc.t_vg_s = 2.7;
   const SimData d = Simulate(sc);
-  TimeSync sync(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  TimeSync blind(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  RunBatch(&blind, d);
+  EXPECT_FALSE(blind.published().valid);
+  EXPECT_NE(blind.published().status.find("not observable"), std::string::npos) << blind.published().status;
+  EXPECT_NE(blind.published().status.find("--t-vg-hint"), std::string::npos) << blind.published().status;
+  TimeSyncOptions o;
+  o.prior_t_vg_s = 0.0;  // e.g. the video's creation time: 2.7 s off
+  TimeSync sync(d.fixes, LocalEnu(kOrigin), o);
   RunBatch(&sync, d);
   const Georeference& g = sync.published();
   std::printf("[measured] circle: %s\n", g.BriefReport().c_str());
   ASSERT_TRUE(g.valid) << g.status;
   EXPECT_FALSE(g.t_vg_observable);
   EXPECT_GT(g.t_vg_vif, TimeSyncOptions().max_t_vg_vif);
-  EXPECT_EQ(g.t_vg_s, 0.0);  // the prior (search centre), not an invented value
+  EXPECT_EQ(g.t_vg_s, 0.0);  // the prior, not an invented value
   EXPECT_TRUE(std::isnan(g.t_vg_sigma_s));
   EXPECT_NE(g.status.find("not observable"), std::string::npos) << g.status;
   EXPECT_LT(g.residual_rms_m, 6.0);  // the Sim3 still fits the fixes

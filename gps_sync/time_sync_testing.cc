@@ -99,6 +99,7 @@ SimData Simulate(const Scenario& sc) {
         sc.truth(t) + Eigen::Vector3d(rng.Gaussian(sc.kf_noise_m), rng.Gaussian(sc.kf_noise_m),
                                       rng.Gaussian(sc.kf_noise_m));
     kf.position_in_local = TrueEnuFromLocal(map).Inverse() * noisy;
+    if (sc.nadir_axes) kf.optical_axis_in_local = TrueEnuFromLocal(map).Inverse().rotation * Eigen::Vector3d(0, 0, -1);
     d.keyframes.push_back(kf);
     if (sc.photo_fixes) add_fix(t);
   }

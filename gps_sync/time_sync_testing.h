@@ -57,6 +57,9 @@ struct Scenario {
   double map_switch_v_s = 1e9;     // keyframes after this belong to map 1 (other Sim3)
   double map_gap_s = 0.0;          // no keyframes for this long before the switch
   bool photo_fixes = false;        // one fix per keyframe at the same time (t_vg 0)
+  // Keyframes carry their viewing direction, straight down (as run's do); without it a map
+  // turned upside down fits a constant-height lawnmower one lane on as well.
+  bool nadir_axes = true;
   uint64_t seed = 1;
 };
 
