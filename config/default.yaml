@@ -55,6 +55,8 @@ sync:                  # `orthofuse run`: GPS-video time offset t_vg and the Sim
                            # observable (a straight flight); clear data overrides it
   prior_sigma_s: 60.0      # 1-sigma of that prior, s, > 0
   ambiguity_ratio: 1.5     # offsets whose misfits are within this ratio are a tie the data cannot settle, >= 1
+  max_relative_misfit: 0.25  # the best offset must explain all but this fraction of the GPS track's variance
+                           # (a hover or a log of another flight explains none), (0, 1]
   default_hacc_m: 2.0      # horizontal 1-sigma per axis of a fix that reports none, m, > 0
   default_vacc_m: 4.0      # vertical 1-sigma of a fix that reports none, m, > 0
   outlier_gate_m: 10.0     # a fix farther than this (and 99.9 % unlikely) from the fit is rejected, m, > 0
