@@ -4,7 +4,7 @@
 #include <Eigen/SVD>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -105,6 +105,12 @@ std::vector<int> LocalMinima(const std::vector<double>& misfit, int sep, int max
 
 }  // namespace
 
+double ThreadCpuSeconds() {
+  timespec ts{};
+  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0) return 0.0;
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 bool OffsetSearchOptions::Check(std::string* reason) const {
   auto fail = [reason](const char* field, const char* what) {
     *reason = std::string(field) + ": " + what;
@@ -135,7 +141,7 @@ std::string OffsetSearchResult::BriefReport() const {
 }
 
 OffsetSearchResult WideOffsetSearch(const OffsetSearchInput& in, const OffsetSearchOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
+  const double start = ThreadCpuSeconds();
   OffsetSearchResult r;
   r.first_offset_s = in.lo_s;
   if (in.maps.empty() || in.gps_t_s.size() < 2 || !(in.hi_s >= in.lo_s)) return r;
@@ -205,7 +211,7 @@ OffsetSearchResult WideOffsetSearch(const OffsetSearchInput& in, const OffsetSea
   for (int j : LocalMinima(r.misfit, sep, options.max_peaks)) {
     r.peaks.push_back({r.first_offset_s + j * step, r.misfit[j], pairs[j]});
   }
-  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  r.seconds = ThreadCpuSeconds() - start;
   return r;
 }
 

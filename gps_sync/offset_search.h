@@ -74,7 +74,7 @@ struct OffsetSearchResult {
   int lags = 0;            // offsets scored
   int video_samples = 0;   // resampled video samples with a position
   int gps_samples = 0;     // resampled GPS samples with a fix nearby
-  double seconds = 0.0;    // CPU time of the search, s
+  double seconds = 0.0;    // CPU time of the search (this thread), s
   std::vector<OffsetPeak> peaks;  // best (lowest misfit) first, at most max_peaks
   // Misfit of every lag (NaN where it does not compete), from lo_s on step_s; for tests and
   // plots.
@@ -82,6 +82,10 @@ struct OffsetSearchResult {
   double first_offset_s = 0.0;  // offset of misfit[0]
   std::string BriefReport() const;
 };
+
+// CPU time of the calling thread, s (what the sync's timings report: on a shared machine
+// wall time measures the other processes too).
+double ThreadCpuSeconds();
 
 // Scores every offset in [in.lo_s, in.hi_s]; no peak when the tracks cannot overlap.
 OffsetSearchResult WideOffsetSearch(const OffsetSearchInput& in, const OffsetSearchOptions& options);

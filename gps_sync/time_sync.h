@@ -166,7 +166,7 @@ struct Georeference {
   int keyframes_total = 0;      // keyframes known when estimated
   double map_change_m = 0.0;    // largest keyframe-centre move against the published one, m
   bool published = false;       // this estimate was published
-  double search_s = 0.0;        // wall time of this estimate's coarse search (wide + grid), s
+  double search_s = 0.0;        // CPU time of this estimate's coarse search (wide + grid), s
   bool ambiguous = false;       // several offsets fit about equally (see TimeSyncOptions::ambiguity_ratio)
   std::string status;           // why (not) published, or why the estimate failed
   std::string BriefReport() const;
@@ -214,7 +214,7 @@ class TimeSync {
   // the option that would widen the search. While nothing is published, published().status
   // holds this too. "" once a georeference is published.
   std::string ExplainNoGeoreference() const;
-  // Wall time spent in coarse searches (wide + grid) over all estimates so far, s.
+  // CPU time (the sync's thread) spent in coarse searches (wide + grid) over all estimates so far, s.
   double search_seconds() const { return search_seconds_; }
   // Every estimate, published or not (Georeference::published, ::status say why).
   const std::vector<Georeference>& history() const { return history_; }

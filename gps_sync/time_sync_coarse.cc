@@ -7,7 +7,6 @@
 #include <Eigen/SVD>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -314,7 +313,7 @@ size_t ChooseCandidate(const std::vector<Candidate>& c, const TimeSyncOptions& o
 WideOutcome SearchWide(const std::vector<MapTrack>& maps, const GpsTrack& track,
                        const std::vector<double>& t_base, const TimeSyncOptions& options, double lo,
                        double hi, std::optional<double> prior_dt) {
-  const auto start = std::chrono::steady_clock::now();
+  const double start = ThreadCpuSeconds();
   WideOutcome out;
   OffsetSearchInput in;
   for (size_t i = 0; i < t_base.size(); ++i) {
@@ -370,7 +369,7 @@ WideOutcome SearchWide(const std::vector<MapTrack>& maps, const GpsTrack& track,
     const size_t pick = ChooseCandidate(refined, options, prior_dt, &out.ambiguous, &choice);
     out.best = refined[pick];
   }
-  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  out.seconds = ThreadCpuSeconds() - start;
   char buf[400];
   std::snprintf(buf, sizeof(buf), "wide search over %.0f s of offsets (%d lags, %zu peaks refined, %.0f ms)",
                 out.hi - out.lo, wide.lags, wide.peaks.size(), 1e3 * out.seconds);
@@ -397,7 +396,7 @@ WideOutcome CoarseStage(const std::vector<MapTrack>& maps, const GpsTrack& track
   if (!options.known_t_vg_s && !local_dt && !options.WindowSearch()) {
     return SearchWide(maps, track, t_base, options, lo, hi, prior_dt);
   }
-  const auto start = std::chrono::steady_clock::now();
+  const double start = ThreadCpuSeconds();
   WideOutcome out;
   out.lo = lo;
   out.hi = hi;
@@ -408,7 +407,7 @@ WideOutcome CoarseStage(const std::vector<MapTrack>& maps, const GpsTrack& track
   } else {
     out.best = CoarseSearch(maps, track.samples(), t_base, options, 0.0, options.search_window_s, lo, hi);
   }
-  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  out.seconds = ThreadCpuSeconds() - start;
   return out;
 }
 

@@ -90,6 +90,9 @@ std::string TimeSync::ExplainNoGeoreference() const {
   } else if (options_.WindowSearch()) {
     s += "Search every offset (sync.coarse: auto, without sync.search_center_s), widen "
          "sync.search_window_s, or give --t-vg-hint S [--t-vg-window S].";
+  } else if (why.find("ambiguous") != std::string::npos || why.find("not observable") != std::string::npos) {
+    s += "Every such offset was searched, and the track's shape does not single one out (see above): give "
+         "--t-vg-hint S [--t-vg-window S] or sync.prior_t_vg_s (e.g. the video's creation time).";
   } else {
     s += "Every such offset was searched: the track's shape matches at none (a log of another flight, or too "
          "little motion so far?); if the clocks are known, give --t-vg-hint S [--t-vg-window S].";

@@ -77,7 +77,7 @@ struct WideOutcome {
   Candidate best;          // sims empty: nothing fits
   bool ambiguous = false;  // several offsets fit about equally and no prior told them apart
   double lo = 0.0, hi = 0.0;  // offsets searched (from the centre), s
-  double seconds = 0.0;    // wall time, s
+  double seconds = 0.0;    // CPU time (this thread), s
   std::string note;        // what it found, for Georeference::status
 };
 
