@@ -115,7 +115,7 @@ std::string SyncJson(const TimeSync& sync) {
     << JsonNumber(origin.alt_m) << "},\n"
     << "  \"search_center_s\": " << JsonNumber(sync.search_center_s()) << ",\n"
     << "  \"search_window_s\": " << JsonNumber(sync.options().search_window_s) << ",\n"
-    << "  \"coarse\": " << JsonString(sync.options().WindowSearch() ? "window" : "auto") << ",\n"
+    << "  \"coarse\": " << JsonString(sync.options().WindowSearch() ? "window" : sync.options().t_vg_hint_s ? "hint" : "auto") << ",\n"
     << "  \"search_seconds_total\": " << JsonNumber(sync.search_seconds()) << ",\n"
     << "  \"fixes_total\": " << sync.track().samples().size() << ",\n"
     << "  \"outages\": [";

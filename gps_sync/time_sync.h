@@ -22,8 +22,12 @@ namespace orthofuse {
 // measured accuracy). The SLAM's keyframes live in an arbitrary-scale local frame on the
 // video clock t_v; the GPS log is on the GPS clock t_g = t_v + t_vg. TimeSync estimates the
 // offset t_vg and, per SLAM map, the Sim3 enu_from_local, coarse to fine:
-//   coarse: over a grid of t_vg in [-w, +w] around the search centre, a robust Umeyama fit of
-//           the keyframe trajectory (interpolated at each fix's t_g - t_vg) to the fixes;
+//   wide:   (coarse "auto", the default) every offset at which the video overlaps the log,
+//           scored from the tracks' shapes (offset_search.h); the best peaks go on, ties are
+//           settled by a prior or reported (gps_sync/README.md "Clocks that are not ...");
+//   coarse: over a grid of t_vg around each peak (or in [-w, +w] around the search centre
+//           with coarse "window"), a robust Umeyama fit of the keyframe trajectory
+//           (interpolated at each fix's t_g - t_vg) to the fixes;
 //   fine:   Ceres over t_vg and the Sim3s, one residual per fix
 //           L_i^-1 (p_gps_i - S * P_map(t_g_i - t_vg)), P_map a cubic Hermite curve through
 //           the keyframes (jets through it: the t_vg Jacobian is the map's velocity),
