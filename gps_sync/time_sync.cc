@@ -14,7 +14,7 @@
 #include <memory>
 #include <stdexcept>
 
-#include "core/median.h"
+#include "core/base/median.h"
 
 namespace orthofuse {
 
@@ -165,7 +165,7 @@ void LoadTimeSyncOptions(const ConfigNode& section, TimeSyncOptions* options) {
 }
 
 TimeSync::TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyncOptions& options)
-    : options_(Checked(options)), enu_origin_(enu.origin()),
+    : options_(Checked(options)), enu_origin_(enu.origin()), fixes_(fixes),
       track_(fixes, enu, options_.TrackOptions()) {
   // DJI SRT fixes carry their video time: the median offset seeds the search.
   std::optional<TimestampNs> srt;
@@ -213,6 +213,14 @@ TimeSync::TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyn
   LOG(INFO) << "TimeSync: " << track_.samples().size() << " fixes, heights "
             << ToString(track_.vertical()) << ", t_vg search: " << search
             << (prior_ns_ ? ", prior " + FormatSeconds(*prior_ns_) + " s from " + prior_source_ : "");
+}
+
+void TimeSync::AddFixes(const std::vector<GpsFix>& fixes) {
+  if (fixes.empty()) return;
+  fixes_.insert(fixes_.end(), fixes.begin(), fixes.end());
+  InputReport report;
+  SortAndDeduplicate(&fixes_, &report);
+  track_ = GpsTrack(fixes_, LocalEnu(enu_origin_), options_.TrackOptions());
 }
 
 void TimeSync::AddKeyframe(const SyncKeyframe& kf) {

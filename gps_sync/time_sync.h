@@ -8,10 +8,10 @@
 #include <string>
 #include <vector>
 
-#include "core/config.h"
-#include "core/sim3.h"
-#include "core/time.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/config.h"
+#include "core/base/time.h"
+#include "core/geometry/geodesy.h"
+#include "core/geometry/sim3.h"
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/gps_track.h"
 #include "gps_sync/offset_search.h"
@@ -182,6 +182,11 @@ class TimeSync {
   // std::invalid_argument when the options fail Check.
   TimeSync(std::vector<GpsFix> fixes, const LocalEnu& enu, const TimeSyncOptions& options);
 
+  // More fixes (a live telemetry stream): merged into the log in time order, the track
+  // rebuilt; the next estimate uses them. Fixes at a time already present are dropped.
+  void AddFixes(const std::vector<GpsFix>& fixes);
+  int64_t num_fixes() const { return static_cast<int64_t>(fixes_.size()); }
+
   // Keyframes are never removed: one the SLAM culls as redundant stays a sample of the
   // trajectory at its last pose (the map's curve is cut at gaps over max_keyframe_gap_s).
   void AddKeyframe(const SyncKeyframe& kf);     // a new keyframe (an existing id: updated)
@@ -240,6 +245,7 @@ class TimeSync {
 
   TimeSyncOptions options_;
   Geodetic enu_origin_;
+  std::vector<GpsFix> fixes_;  // every fix, in time order (AddFixes rebuilds track_ from them)
   GpsTrack track_;
   TimestampNs center_ns_ = 0;
   // The prior on t_vg (prior_t_vg_s, else the hint, else DJI SRT's video times) and its sigma.

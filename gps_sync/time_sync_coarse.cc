@@ -11,7 +11,7 @@
 #include <cstdio>
 #include <limits>
 
-#include "core/median.h"
+#include "core/base/median.h"
 #include "gps_sync/time_sync_internal.h"
 
 namespace orthofuse {

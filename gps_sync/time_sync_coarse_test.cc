@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "core/config.h"
-#include "core/input_error.h"
-#include "core/random.h"
+#include "core/base/config.h"
+#include "core/base/input_error.h"
+#include "core/base/random.h"
 #include "gps_sync/offset_search.h"
 #include "gps_sync/time_sync.h"
 #include "gps_sync/time_sync_testing.h"

@@ -17,7 +17,7 @@
 #include <memory>
 #include <stdexcept>
 
-#include "core/median.h"
+#include "core/base/median.h"
 #include "gps_sync/time_sync_internal.h"
 
 namespace orthofuse {

@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "core/sim3.h"
-#include "core/time.h"
+#include "core/base/time.h"
+#include "core/geometry/sim3.h"
 #include "gps_sync/gps_track.h"
 #include "gps_sync/offset_search.h"
 #include "gps_sync/time_sync.h"
