@@ -20,18 +20,18 @@ int RunRun(const ReplayRequest& request, const AppConfig& config) {
               static_cast<long long>(r.keyframes_in_mosaic));
   if (!r.georeferenced) {
     std::printf("run: could not georeference the map: %s\n"
-                "run: session in %s holds keyframes.csv (empty: no georeference) and sync.json (every estimate and why it "
+                "run: session in %s holds keyframes_map.csv (the SLAM's keyframes in its own frame), keyframes.csv (empty: no georeference) and sync.json (every estimate and why it "
                 "failed); no mosaic\n",
                 r.no_georeference_reason.c_str(), request.out_dir.c_str());
     return kExitNoGeoreference;
   }
   if (r.keyframes_in_mosaic == 0) {
-    std::printf("run: no keyframe could be blended (see 'rejected' above); session in %s holds keyframes.csv and "
-                "sync.json\n",
+    std::printf("run: no keyframe could be blended (see 'rejected' above); session in %s holds keyframes.csv, "
+                "keyframes_map.csv and sync.json\n",
                 request.out_dir.c_str());
     return kExitNoMosaic;
   }
-  std::printf("run: session in %s (report.html, index.html, mosaic.vrt, tiles/, keyframes.csv, sync.json, stats.json, dsm.tif, points.ply, *.geojson)\n", request.out_dir.c_str());
+  std::printf("run: session in %s (report.html, index.html, mosaic.vrt, tiles/, keyframes.csv, keyframes_map.csv, sync.json, stats.json, dsm.tif, points.ply, *.geojson)\n", request.out_dir.c_str());
   return kExitOk;
 }
 

@@ -53,6 +53,8 @@ void GeorefFields(const Georeference& g, Json* o) {
   j["fixes_used"] = g.fixes_used;
   j["fixes_rejected"] = g.fixes_rejected;
   j["map_change_m"] = Number(g.map_change_m);
+  j["search_s"] = Number(g.search_s);
+  j["ambiguous"] = g.ambiguous;
   Json maps = Json::object();
   for (const auto& [map_id, sim] : g.enu_from_local) maps[std::to_string(map_id)] = SimJson(sim);
   j["enu_from_local"] = std::move(maps);
@@ -71,6 +73,8 @@ std::string SyncJson(const TimeSync& sync) {
                      {"alt_m", Number(origin.alt_m)}};
   o["search_center_s"] = Number(sync.search_center_s());
   o["search_window_s"] = Number(sync.options().search_window_s);
+  o["coarse"] = sync.options().WindowSearch() ? "window" : sync.options().t_vg_hint_s ? "hint" : "auto";
+  o["search_seconds_total"] = Number(sync.search_seconds());
   o["fixes_total"] = sync.track().samples().size();
   Json outages = Json::array();
   for (const auto& [begin, end] : sync.track().Outages()) {

@@ -144,20 +144,29 @@ TEST(TimeSync, StraightFlightIsNotObservable) {
 
 TEST(TimeSync, ConstantSpeedCircleIsNotObservable) {
   // On a circle at constant speed a time shift is a rotation about the centre: the Sim3
-  // absorbs it exactly. The offset must be reported unobservable and kept at the prior.
+  // absorbs it exactly. The offset must be reported unobservable and kept at the prior;
+  // without one (the search over every offset) nothing is published, and the status says
+  // what to give.
   Scenario sc;
   sc.truth = Circle();
   sc.duration_s = 120.0;
   sc.t_vg_s = 2.7;
   const SimData d = Simulate(sc);
-  TimeSync sync(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  TimeSync blind(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  RunBatch(&blind, d);
+  EXPECT_FALSE(blind.published().valid);
+  EXPECT_NE(blind.published().status.find("not observable"), std::string::npos) << blind.published().status;
+  EXPECT_NE(blind.published().status.find("--t-vg-hint"), std::string::npos) << blind.published().status;
+  TimeSyncOptions o;
+  o.prior_t_vg_s = 0.0;  // e.g. the video's creation time: 2.7 s off
+  TimeSync sync(d.fixes, LocalEnu(kOrigin), o);
   RunBatch(&sync, d);
   const Georeference& g = sync.published();
   std::printf("[measured] circle: %s\n", g.BriefReport().c_str());
   ASSERT_TRUE(g.valid) << g.status;
   EXPECT_FALSE(g.t_vg_observable);
   EXPECT_GT(g.t_vg_vif, TimeSyncOptions().max_t_vg_vif);
-  EXPECT_EQ(g.t_vg_s, 0.0);  // the prior (search centre), not an invented value
+  EXPECT_EQ(g.t_vg_s, 0.0);  // the prior, not an invented value
   EXPECT_TRUE(std::isnan(g.t_vg_sigma_s));
   EXPECT_NE(g.status.find("not observable"), std::string::npos) << g.status;
   EXPECT_LT(g.residual_rms_m, 6.0);  // the Sim3 still fits the fixes
@@ -315,7 +324,9 @@ TEST(TimeSync, BadInputDoesNotCrash) {
   // Keyframes and fixes that never overlap in time within the window.
   const Scenario sc = LawnmowerScenario(500.0, 5);
   const SimData d = Simulate(sc);
-  TimeSync apart(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());
+  TimeSyncOptions window;
+  window.coarse = "window";  // the auto search would find it
+  TimeSync apart(d.fixes, LocalEnu(kOrigin), window);
   SyncKeyframe bad = d.keyframes[0];
   bad.position_in_local = Eigen::Vector3d(std::nan(""), 0, 0);
   apart.AddKeyframe(bad);  // ignored
@@ -330,7 +341,9 @@ TEST(TimeSync, BadInputDoesNotCrash) {
 TEST(TimeSync, OffsetOutsideTheWindowIsNotPublished) {
   const Scenario sc = LawnmowerScenario(13.0, 6);
   const SimData d = Simulate(sc);
-  TimeSync sync(d.fixes, LocalEnu(kOrigin), TimeSyncOptions());  // +-10 s
+  TimeSyncOptions window;
+  window.coarse = "window";  // +-10 s (the auto search finds it: TimeSyncCoarse tests)
+  TimeSync sync(d.fixes, LocalEnu(kOrigin), window);
   RunBatch(&sync, d);
   EXPECT_FALSE(sync.published().valid);
   // Either the coarse optimum sits at the window's edge, or the best fit inside the window
@@ -338,7 +351,7 @@ TEST(TimeSync, OffsetOutsideTheWindowIsNotPublished) {
   const std::string& status = sync.history().back().status;
   EXPECT_TRUE(status.find("edge of the window") != std::string::npos ||
               status.find("fixes rejected") != std::string::npos) << status;
-  TimeSyncOptions wide;
+  TimeSyncOptions wide = window;
   wide.search_window_s = 20.0;
   TimeSync ok(d.fixes, LocalEnu(kOrigin), wide);
   RunBatch(&ok, d);

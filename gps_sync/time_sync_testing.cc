@@ -66,7 +66,8 @@ SimData Simulate(const Scenario& sc) {
   SimData d;
   Rng rng(sc.seed);
   const LocalEnu enu(kOrigin);
-  const double end = std::min(sc.gps_end_v_s, sc.duration_s + 10.0);
+  // Unset (1e9): the log ends 10 s after the video; set: where it says (an hour-long log).
+  const double end = sc.gps_end_v_s >= 1e8 ? sc.duration_s + 10.0 : sc.gps_end_v_s;
   auto add_fix = [&](double t_v) {
     if (t_v >= sc.outage_start_v_s && t_v < sc.outage_end_v_s) return;
     Eigen::Vector3d p = sc.truth(t_v) +
@@ -101,6 +102,7 @@ SimData Simulate(const Scenario& sc) {
         sc.truth(t) + Eigen::Vector3d(rng.Gaussian(sc.kf_noise_m), rng.Gaussian(sc.kf_noise_m),
                                       rng.Gaussian(sc.kf_noise_m));
     kf.position_in_local = TrueEnuFromLocal(map).Inverse() * noisy;
+    if (sc.nadir_axes) kf.optical_axis_in_local = TrueEnuFromLocal(map).Inverse().rotation * Eigen::Vector3d(0, 0, -1);
     d.keyframes.push_back(kf);
     if (sc.photo_fixes) add_fix(t);
   }

@@ -10,8 +10,8 @@
 
 #include <Eigen/Core>
 
-#include "core/geometry/sim3.h"
 #include "core/geometry/geodesy.h"
+#include "core/geometry/sim3.h"
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/time_sync.h"
 
@@ -48,7 +48,7 @@ struct Scenario {
   double t_vg_s = 0.0;           // t_g = t_v + t_vg
   double gps_rate_hz = 5.0;
   double gps_start_v_s = -10.0;  // GPS span on the video clock
-  double gps_end_v_s = 1e9;
+  double gps_end_v_s = 1e9;      // unset (>= 1e8): duration_s + 10
   double hacc_m = 2.0, vacc_m = 4.0;
   double outlier_fraction = 0.0;  // fixes jumped by 100 m
   double outage_start_v_s = 0.0, outage_end_v_s = 0.0;  // no fixes in between
@@ -57,6 +57,9 @@ struct Scenario {
   double map_switch_v_s = 1e9;     // keyframes after this belong to map 1 (other Sim3)
   double map_gap_s = 0.0;          // no keyframes for this long before the switch
   bool photo_fixes = false;        // one fix per keyframe at the same time (t_vg 0)
+  // Keyframes carry their viewing direction, straight down (as run's do); without it a map
+  // turned upside down fits a constant-height lawnmower one lane on as well.
+  bool nadir_axes = true;
   uint64_t seed = 1;
 };
 

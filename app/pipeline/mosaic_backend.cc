@@ -149,12 +149,16 @@ void MosaicBackend::WriteOutputs(const std::string& out_dir) {
     if (sync_->published().valid) sims = sync_->published().enu_from_local;
   }
   std::vector<std::pair<TimestampNs, Rigid3d>> rows;
+  std::vector<MapFrameKeyframe> map_rows;
   for (const auto& [id, k] : keyframes_) {
+    map_rows.push_back({k.t_ns, k.map_id, k.local});
     const auto s = sims.find(k.map_id);
     if (s != sims.end()) rows.push_back({k.t_ns, s->second.TransformPose(k.local)});
   }
   std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::sort(map_rows.begin(), map_rows.end(), [](const auto& a, const auto& b) { return a.t_ns < b.t_ns; });
   WriteKeyframesCsv(out_dir + "/keyframes.csv", rows, enu_);
+  WriteKeyframesMapCsv(out_dir + "/keyframes_map.csv", map_rows);
   std::lock_guard<std::mutex> lock(sync_mutex_);
   std::ofstream json(out_dir + "/sync.json");
   json << SyncJson(*sync_);
@@ -197,8 +201,7 @@ std::string MosaicBackend::NoGeoreferenceReason() const {
     return "no estimate was made: " + std::to_string(sync_->keyframes().size()) + " keyframes (at least " +
            std::to_string(sync_->options().min_keyframes) + " needed)";
   }
-  const std::string& status = sync_->history().back().status;
-  return status.empty() ? "the last estimate failed without a reason" : status;
+  return sync_->ExplainNoGeoreference();
 }
 
 std::string MosaicBackend::Report() const {

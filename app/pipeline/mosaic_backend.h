@@ -60,7 +60,8 @@ class MosaicBackend {
   void HoldMosaic(bool hold) { hold_mosaic_ = hold; }
   // Final georeference and a last pass over every keyframe; flushes the tiles.
   void Finish();
-  // keyframes.csv (every keyframe of a georeferenced map at the final georeference) and
+  // keyframes.csv (every keyframe of a georeferenced map at the final georeference),
+  // keyframes_map.csv (every keyframe in its SLAM map's own frame, georeferenced or not) and
   // sync.json. Throws InputError naming a file that cannot be written.
   void WriteOutputs(const std::string& out_dir);
   // What the session's by-products are made of (app/pipeline/session_outputs.h), at the final
@@ -77,7 +78,8 @@ class MosaicBackend {
   double final_s() const { return final_s_; }
   // The published georeference (a copy, under the lock).
   Georeference published() const;
-  // Why no georeference was published (the sync's last status), "" once one was.
+  // Why no georeference was published (TimeSync::ExplainNoGeoreference: both clocks' spans,
+  // the offsets searched, the option to widen), "" once one was.
   std::string NoGeoreferenceReason() const;
   // Multi-line text: sync, mosaic, left-out reasons, ground, back-end time.
   std::string Report() const;
