@@ -10,6 +10,8 @@ orthofuse_add_library(
     info_command.cc
     input_summary.cc
     map_command.cc
+    pair_shift.cc
+    photo_run.cc
     plot.cc
     run_command.cc
     session_files.cc

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "core/camera_io.h"
+#include "core/exif_camera.h"
 #include "core/image_metadata.h"
 #include "core/median.h"
 #include "core/npu_dataset.h"
@@ -164,12 +165,12 @@ std::optional<Camera> CameraForPhoto(const std::string& photo_path, std::string*
     }
   }
   if (scaled) return scaled;
-  const std::optional<double> f35 = md.Number("Exif.Photo.FocalLengthIn35mmFilm");
-  if (f35 && *f35 > 0 && w > 0 && h > 0) {
-    // The 35 mm equivalent refers to the 43.27 mm diagonal of a 36 x 24 mm frame.
-    const double f = *f35 * std::hypot(w, h) / 43.2666;
-    *source = "EXIF 35 mm-equivalent focal length " + Format("%.0f mm (nominal pinhole)", *f35);
-    return Camera::Pinhole(w, h, f, f, (w - 1) / 2.0, (h - 1) / 2.0);
+  try {
+    const ExifCamera exif = CameraFromExif(md);
+    *source = exif.rule;
+    return exif.camera;
+  } catch (const InputError& e) {
+    *source = e.what();  // names the photo and what to give
   }
   return std::nullopt;
 }
@@ -228,8 +229,10 @@ InputSummary SummariseInput(const std::string& path, const std::string& camera_p
   } else if (one_photo) {
     s.camera = CameraForPhoto(path, &source);
   }
+  s.camera_rule = source;
   s.camera_text = s.camera ? CameraText(*s.camera, source)
-                           : "none known (give one with --camera PROFILE; profiles in " + CameraProfileDir() + ")";
+                  : !source.empty() ? source + " (profiles in " + CameraProfileDir() + ")"
+                                    : "none known (give one with --camera PROFILE; profiles in " + CameraProfileDir() + ")";
   return s;
 }
 

@@ -29,6 +29,7 @@ struct InputSummary {
   InputReport frame_report;
   std::optional<Camera> camera;
   std::string camera_text;      // the model, its parameters and where it came from
+  std::string camera_rule;      // where it came from alone (profile, EXIF rule with its numbers)
   std::string trajectory_text;  // NPU datasets: poses, span, path length, bounds
   std::vector<GpsSummary> gps;
 };
@@ -41,8 +42,9 @@ InputSummary SummariseInput(const std::string& path, const std::string& camera_p
 
 // The camera for photos of this EXIF model and size: a profile in config/cameras whose file
 // name contains the model (case-insensitive) with the same size, or the same aspect ratio
-// (scaled); else a pinhole from the EXIF 35 mm-equivalent focal length. nullopt when neither
-// exists. `source` says which.
+// (scaled); else a pinhole from the EXIF focal length (core/exif_camera.h: focal-plane
+// resolution, 35 mm equivalent, sensor table). nullopt when none applies; `source` then holds
+// the reason naming the photo, else which rule gave the camera.
 std::optional<Camera> CameraForPhoto(const std::string& photo_path, std::string* source);
 
 }  // namespace orthofuse

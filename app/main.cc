@@ -131,6 +131,14 @@ int main(int argc, char** argv) {
   run_cmd->add_flag("--deterministic", run_args.deterministic,
                     "local mapping inline: the same input gives the same keyframes (slower)");
   run_cmd->add_flag("--force", run_args.force, "write into a folder that is not empty");
+  run_cmd->add_flag("--check-alignment", run_args.check_alignment,
+                    "photo folders: measure each photo's shift against the one blended before it");
+  // Every command that takes an input takes --camera (camera.profile): a profile name in
+  // config/cameras or a camera YAML (e.g. a photo session's self-calibrated camera.yaml).
+  std::string camera_flag;
+  for (CLI::App* cmd : {run_cmd, map_cmd}) {
+    cmd->add_option("--camera", camera_flag, "camera profile name or YAML file (overrides camera.profile)");
+  }
   int run_stride = 0;
   run_cmd->add_option("--stride", run_stride, "track every n-th frame (overrides frames.stride)")
       ->check(CLI::PositiveNumber);
@@ -142,6 +150,7 @@ int main(int argc, char** argv) {
   slam_cmd->add_option("--out", slam_args.out_dir, "where the trajectories and slam_eval.json go")->required();
   slam_cmd->add_flag("--reverse", slam_args.reverse, "play the frames backwards (frame lists only)");
   slam_cmd->add_flag("--deterministic", slam_args.deterministic, "local mapping inline (reproducible)");
+  slam_cmd->add_option("--camera", camera_flag, "camera profile name or YAML file (overrides camera.profile)");
 
   orthofuse::GpsSynthArgs synth_args;
   CLI::App* synth_cmd = app.add_subcommand(
@@ -176,6 +185,7 @@ int main(int argc, char** argv) {
                                                       : orthofuse::LoadAppConfig(config_file);
     if (map_stride > 0) config.frames.stride = map_stride;
     if (run_stride > 0) config.frames.stride = run_stride;
+    if (!camera_flag.empty()) config.camera.profile = camera_flag;
     if (map_bands > 0) config.blender.num_bands = map_bands;
     if (map_memory_mb > 0) config.blender.memory_budget_mb = map_memory_mb;
     if (no_gain) config.blender.gain_compensation = false;

@@ -13,6 +13,7 @@
 #include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
 
+#include "app/pair_shift.h"
 #include "app/session_files.h"
 #include "blender/height_grid_io.h"
 #include "blender/mosaic_export.h"
@@ -83,25 +84,6 @@ double MedianNadirGsd(const PosedInput& in) {
   return gsd[gsd.size() / 2];
 }
 
-// How far keyframe b's rectified image is shifted against a's where they overlap, mosaic px
-// (phase correlation refined by Lucas-Kanade). False when the overlap is too small.
-bool PairShift(const OrthoPatch& a, const OrthoPatch& b, double* shift_px) {
-  const cv::Rect ra(a.offset_px, a.bgr.size()), rb(b.offset_px, b.bgr.size());
-  const cv::Rect both = ra & rb;
-  if (both.width < 64 || both.height < 64) return false;
-  cv::Mat ga, gb;
-  cv::cvtColor(a.bgr(both - ra.tl()), ga, cv::COLOR_BGR2GRAY);
-  cv::cvtColor(b.bgr(both - rb.tl()), gb, cv::COLOR_BGR2GRAY);
-  ga.convertTo(ga, CV_32F);
-  gb.convertTo(gb, CV_32F);
-  const cv::Mat mask = a.valid(both - ra.tl()) & b.valid(both - rb.tl());
-  if (cv::countNonZero(mask) < 64 * 64) return false;
-  double response = 0;
-  const cv::Point2d d = MaskedPhaseShift(ga, gb, mask, 512, &response);
-  *shift_px = std::hypot(d.x, d.y);
-  return response > 0.02;
-}
-
 }  // namespace
 
 int RunMap(const MapArgs& args, const AppConfig& config) {
@@ -111,7 +93,18 @@ int RunMap(const MapArgs& args, const AppConfig& config) {
     throw InputError(args.out_dir, "the session folder is not empty (use --force to write into it)");
   }
   fs::create_directories(args.out_dir, ec);
-  const PosedInput in = LoadPosedInput(args.input);
+  PosedInput in = LoadPosedInput(args.input);
+  if (!config.camera.profile.empty()) {  // --camera: the given lens, at the frames' size
+    const std::string file = ResolveCameraProfile(config.camera.profile);
+    const Camera given = LoadCameraYaml(file);
+    if (std::abs(static_cast<double>(given.width()) / given.height() -
+                 static_cast<double>(in.camera.width()) / in.camera.height()) > 1e-3) {
+      throw InputError(file, "camera " + std::to_string(given.width()) + "x" + std::to_string(given.height()) +
+                                 " does not have the frames' aspect ratio (" + std::to_string(in.camera.width()) +
+                                 "x" + std::to_string(in.camera.height()) + ")");
+    }
+    in.camera = given.Scaled(in.camera.width(), in.camera.height());
+  }
   const LocalEnu enu(in.origin);
   const int epsg = config.map.Epsg() != 0 ? config.map.Epsg()
                                           : UtmProjection::ForFirstFix(in.origin.lat_deg, in.origin.lon_deg).epsg();

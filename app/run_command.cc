@@ -18,6 +18,7 @@
 
 #include "app/footprint_coverage.h"
 #include "app/input_summary.h"
+#include "app/photo_run.h"
 #include "app/session_files.h"
 #include "blender/mosaic_session.h"
 #include "blender/tile_grid.h"
@@ -507,81 +508,6 @@ class Backend {
   std::map<int64_t, int64_t> last_moved_;  // keyframe new or moved by BA → new_keyframes_ then (until settled)
 };
 
-// Photo folders: the PhotoAligner instead of the SLAM (see core/photo_aligner.h: a sparse
-// photo grid needs every photo matched against its neighbours, not a tracker). Each photo's
-// own fix (and gimbal attitude) is its prior; the aligned poses are already in the ENU frame,
-// and go through the same back end as the SLAM's keyframes (so sync.json reports the fit
-// of the aligned centres to the fixes). Returns the photos read.
-int64_t AlignPhotos(const RunArgs& args, const AppConfig& config, const Camera& camera, const GpsLog& log,
-                    const LocalEnu& enu, Backend* backend) {
-  std::map<std::string, const GpsFix*> fix_by_name;
-  for (const GpsFix& f : log.fixes) {
-    if (!f.source_name.empty()) fix_by_name[fs::path(f.source_name).filename().string()] = &f;
-  }
-  auto fix_for = [&](const Frame& frame) -> const GpsFix* {
-    const auto it = fix_by_name.find(fs::path(frame.name).filename().string());
-    if (it != fix_by_name.end()) return it->second;
-    const GpsFix* best = nullptr;  // else the fix nearest in time, within 1 s
-    for (const GpsFix& f : log.fixes) {
-      const double dt = std::abs(NsToSeconds(f.t_g_ns - frame.t_v_ns));
-      if (dt <= 1.0 && (best == nullptr || dt < std::abs(NsToSeconds(best->t_g_ns - frame.t_v_ns)))) best = &f;
-    }
-    return best;
-  };
-  PhotoAligner aligner(camera, PhotoAlignerOptions{});
-  std::unique_ptr<FrameSource> source = OpenFrameSource(args.input, config.frames);
-  const int64_t total = source->Info().frame_count;
-  Frame frame;
-  int64_t n = 0;
-  std::set<int64_t> added;
-  while ((args.max_frames < 0 || n < args.max_frames) && source->Next(&frame)) {
-    ++n;
-    const GpsFix* fix = fix_for(frame);
-    if (fix == nullptr) {
-      std::printf("run: %s: no GPS fix for this photo; skipped\n", frame.name.c_str());
-      continue;
-    }
-    PhotoPrior prior;
-    prior.id = frame.index;
-    prior.position = enu.Forward(Geodetic{fix->lat_deg, fix->lon_deg, std::isfinite(fix->alt_m) ? fix->alt_m : 0.0});
-    prior.sigma_h_m = fix->hacc_m.value_or(config.sync.default_hacc_m);
-    prior.sigma_v_m = fix->vacc_m.value_or(config.sync.default_vacc_m);
-    if (fix->gimbal_ypr_deg) prior.world_from_cam_rotation = EnuFromCameraDjiGimbal(*fix->gimbal_ypr_deg);
-    if (aligner.AddPhoto(frame.image, prior)) added.insert(frame.index);
-    if (n % 10 == 0) {
-      std::printf("run: features of photo %lld/%lld\n", static_cast<long long>(n), static_cast<long long>(total));
-      std::fflush(stdout);
-    }
-  }
-  std::printf("run: aligning %d photos\n", aligner.num_photos());
-  std::fflush(stdout);
-  const PhotoAlignment a = aligner.Solve();
-  std::printf("run: photos: %s\n", a.summary.BriefReport().c_str());
-  std::map<int64_t, size_t> index_of;
-  for (size_t i = 0; i < a.photos.size(); ++i) index_of[a.photos[i].id] = i;
-  // Second pass over the folder: the images go to the back end (only features were kept).
-  source = OpenFrameSource(args.input, config.frames);
-  backend->HoldMosaic(true);
-  int64_t fed = 0;
-  while (fed < static_cast<int64_t>(added.size()) && source->Next(&frame)) {
-    const auto it = index_of.find(frame.index);
-    if (it == index_of.end()) continue;
-    const AlignedPhoto& photo = a.photos[it->second];
-    if (!photo.aligned) std::printf("run: %s: not tied to the others; placed from its metadata alone\n", frame.name.c_str());
-    KeyframeMessage m;
-    m.kind = KeyframeMessage::Kind::kNew;
-    m.id = photo.id;
-    m.frame_index = frame.index;
-    m.t_ns = frame.t_v_ns;
-    m.world_from_cam = photo.world_from_cam;
-    m.points_in_world = a.points[it->second];
-    m.image = frame.image.clone();
-    backend->Handle(m);
-    ++fed;
-  }
-  return n;
-}
-
 }  // namespace
 
 int RunRun(const RunArgs& args, const AppConfig& config) {
@@ -608,17 +534,9 @@ int RunRun(const RunArgs& args, const AppConfig& config) {
               gps_path.c_str(), log.fixes.size(), log.format.c_str(), origin.lat_deg, origin.lon_deg, epsg);
   std::fflush(stdout);
 
+  // Photo folders: the PhotoAligner instead of the SLAM (app/photo_run.h).
+  if (photos) return RunPhotoFolder(args, config, summary, log, enu, epsg, nullptr);
   Backend backend(args, config, *summary.camera, log.fixes, enu, epsg, photos);
-  if (photos) {
-    const int64_t n = AlignPhotos(args, config, *summary.camera, log, enu, &backend);
-    backend.Finish();
-    backend.WriteOutputs(args.out_dir);
-    const double wall = Seconds(t0, Clock::now());
-    std::printf("run: %s\nrun: %lld photos in %.1f s, %lld in the mosaic\n", backend.Report().c_str(),
-                static_cast<long long>(n), wall, static_cast<long long>(backend.keyframes_in_mosaic()));
-    std::printf("run: session in %s (mosaic.vrt, tiles/, keyframes.csv, sync.json)\n", args.out_dir.c_str());
-    return backend.keyframes_in_mosaic() > 0 ? 0 : 1;
-  }
   SlamOptions slam_options = config.slam;
   slam_options.deterministic = slam_options.deterministic || args.deterministic;
   Slam slam(*summary.camera, slam_options);

@@ -23,6 +23,7 @@ struct RunArgs {
   bool force = false;         // write into a non-empty folder
   bool deterministic = false; // SLAM local mapping inline (same input, same result)
   int64_t max_frames = -1;    // stop after this many frames (< 0: all)
+  bool check_alignment = false;  // photo folders: measure each photo's shift against the one blended before
 };
 int RunRun(const RunArgs& args, const AppConfig& config);
 

@@ -11,13 +11,18 @@ orthofuse_add_library(
     height_grid.cc
     frame_source.cc
     frame_source_options.cc
+    exif_camera.cc
     image_metadata.cc
     input_error.cc
     lattice.cc
     npu_dataset.cc
     orb_extractor.cc
     photo_aligner.cc
+    photo_aligner_solve.cc
+    photo_georef.cc
+    photo_bundle.cc
     photo_folder_source.cc
+    photo_selection.cc
     position_prior.cc
     rigid3.cc
     sim3.cc
@@ -62,6 +67,10 @@ orthofuse_add_test(NAME core/orb_extractor SRCS orb_extractor_test.cc LINK ortho
 orthofuse_add_test(NAME core/feature_matcher SRCS feature_matcher_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/two_view_initializer SRCS two_view_initializer_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/photo_aligner SRCS photo_aligner_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/photo_aligner_calibration SRCS photo_aligner_calibration_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/photo_georef SRCS photo_georef_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/photo_selection SRCS photo_selection_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/exif_camera SRCS exif_camera_test.cc LINK orthofuse_core)
 
 # Evaluation against simulated ground truth.
 orthofuse_add_test(NAME core/trajectory_eval SRCS trajectory_eval_test.cc LINK orthofuse_core)

@@ -87,7 +87,7 @@ cv::Mat ImageListSource::Decode(const ImageEntry& entry) {
   if (info_.width_px <= 0 || info_.height_px <= 0) {
     info_.width_px = image.cols;
     info_.height_px = image.rows;
-  } else if (image.cols != info_.width_px || image.rows != info_.height_px) {
+  } else if (!info_.mixed_sizes && (image.cols != info_.width_px || image.rows != info_.height_px)) {
     ReportSkip(&report_, entry.where,
                "image " + entry.path + " is " + SizeText(image.cols, image.rows) +
                    ", the source's frames are " + SizeText(info_.width_px, info_.height_px) +

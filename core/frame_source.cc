@@ -88,7 +88,8 @@ void AddIssue(InputReport* report, const InputLocation& where, const std::string
 
 std::string FrameSourceInfo::BriefReport() const {
   char buffer[256];
-  std::snprintf(buffer, sizeof(buffer), "%dx%d, %.3f fps, t_v %s..%s s", width_px, height_px,
+  std::snprintf(buffer, sizeof(buffer), "%dx%d%s, %.3f fps, t_v %s..%s s", width_px, height_px,
+                mixed_sizes ? " (most; sizes differ)" : "",
                 nominal_fps, FormatSeconds(first_t_v_ns).c_str(),
                 FormatSeconds(last_t_v_ns).c_str());
   std::string count = frame_count < 0 ? "unknown number of" : std::to_string(frame_count);

@@ -29,6 +29,10 @@ struct FrameSourceInfo {
   bool frame_count_exact = true;  // false for videos: from the container, may be estimated
   int width_px = 0;              // frame size; 0 unknown (then set by the first decoded frame)
   int height_px = 0;
+  // Photo folders: frames may differ in size (a camera's photos resized, a first photo
+  // smaller); width_px x height_px is then the most common size. Elsewhere a frame of
+  // another size is skipped.
+  bool mixed_sizes = false;
   TimestampNs first_t_v_ns = 0;  // video clock of the first and last frame of the source;
   TimestampNs last_t_v_ns = 0;   // for videos last is estimated from count and fps
   double nominal_fps = 0.0;      // frames per second (container's, or the mean rate); 0 unknown

@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 
 #include <algorithm>
+#include <map>
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
@@ -143,8 +144,17 @@ std::unique_ptr<FrameSource> OpenPhotoFolder(const std::string& folder,
   std::vector<ImageEntry> sorted;
   sorted.reserve(entries.size());
   for (const size_t i : order) sorted.push_back(std::move(entries[i]));
-  info.width_px = sizes[order.front()].first;
-  info.height_px = sizes[order.front()].second;
+  // Photos of one survey may differ in size (the photo aligner scales the camera to each):
+  // the source's size is the most common one, the first photo's among equals.
+  std::map<std::pair<int, int>, int> count;
+  for (const auto& size : sizes) ++count[size];
+  std::pair<int, int> common = sizes[order.front()];
+  for (const auto& [size, c] : count) {
+    if (c > count[common]) common = size;
+  }
+  info.width_px = common.first;
+  info.height_px = common.second;
+  info.mixed_sizes = count.size() > 1;
   return std::make_unique<ImageListSource>(std::move(info), std::move(sorted), std::move(report),
                                            options);
 }
