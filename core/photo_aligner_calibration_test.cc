@@ -1,6 +1,7 @@
 // The photo aligner on rendered photo surveys through a distorting lens it does not know:
 // self-calibration of focal length and k1, k2; a fix far off rejected by the robust
-// georeference; climb-out photos and unaligned ones left out of the mosaic (photo_selection).
+// georeference; a photo without a fix placed by the images; climb-out photos left out of the
+// mosaic (photo_selection).
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -179,7 +180,11 @@ TEST(PhotoAlignerCalibration, ClimbOutPhotosAreLeftOutOfTheMosaicWithTheirReason
   const cv::Mat ground = testing::SyntheticImage(kGroundPx, kGroundPx, 23);
   const Camera lens = Camera::Pinhole(800, 600, 700, 700, 399.5, 299.5);
   const int climb = 3;
-  const RenderedSurvey s = Render(ground, lens, climb, -1);
+  RenderedSurvey s = Render(ground, lens, climb, -1);
+  // One photo of the survey without a GPS tag: aligned by the images alone.
+  const int untagged = climb + 8;
+  s.priors[untagged].has_fix = false;
+  s.priors[untagged].position = Eigen::Vector3d(1e6, 1e6, 0);  // ignored
   PhotoAlignerOptions options;
   options.num_features = 1500;
   PhotoAligner aligner(lens, options);
@@ -187,6 +192,11 @@ TEST(PhotoAlignerCalibration, ClimbOutPhotosAreLeftOutOfTheMosaicWithTheirReason
   const PhotoAlignment a = aligner.Solve();
   SCOPED_TRACE(a.summary.BriefReport());
   EXPECT_GE(a.summary.photos_aligned, static_cast<int>(s.photos.size()) - climb);
+  EXPECT_EQ(a.summary.without_fix, 1);
+  EXPECT_TRUE(a.photos[untagged].aligned);
+  EXPECT_LT((a.photos[untagged].world_from_cam.translation - s.truth[untagged].translation).norm(), 2.0);
+  EXPECT_TRUE(std::isnan(a.photos[untagged].gps_residual_m.x()));
+  EXPECT_EQ(a.photos[untagged].gps_weight, 0.0);
   const PhotoSelection sel = SelectPhotos(a, s.priors, PhotoSelectionOptions());
   SCOPED_TRACE(sel.BriefReport());
   EXPECT_NEAR(sel.survey_height_m, 50.0, 2.0);
