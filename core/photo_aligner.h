@@ -88,7 +88,9 @@ struct PhotoAlignerOptions {
   int min_photo_observations = 30;      // fewer: the photo keeps its prior pose, not aligned, >= 1
   int max_iterations = 100;             // per BA pass, >= 1
   double loose_gps_factor = 3.0;        // GPS sigmas are this much wider in the loose pass, >= 1
-  bool self_calibrate = true;           // refine focal length, k1, k2 per camera
+  // Refine focal length, k1, k2 of the camera (one for all photos: the constructor's; the
+  // bundle adjustment takes several, the aligner does not split a set by camera yet).
+  bool self_calibrate = true;
   double f_sigma_fraction = 0.1;        // prior on the focal length, fraction of it, > 0
   double k_sigma = 0.3;                 // prior on k1 and k2 about the camera's values, > 0
   // The focal length is refined only when freeing it lowers the adjustment's cost (0.5 chi2)
