@@ -139,7 +139,7 @@ void MappingPipeline::FinishPhotos() {
   const auto common =
       std::max_element(sizes.begin(), sizes.end(), [](const auto& x, const auto& y) { return x.second < y.second; });
   setup_.camera = common == sizes.end() ? a.camera : a.camera.Scaled(common->first.first, common->first.second);
-  Emit(MilestoneEvent{"camera: " + a.summary.calibration});
+  Emit(MilestoneEvent{a.summary.calibration});  // "camera: f ... (start ...), k1, k2 (tests)"
   if (!EnsureBackend()) return;
 
   std::map<int64_t, size_t> index_of;
