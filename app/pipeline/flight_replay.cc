@@ -66,6 +66,8 @@ ReplayResult ReplayFlight(const ReplayRequest& request, const AppConfig& config,
   PipelineSetup setup;
   setup.mode = result.photos ? PipelineSetup::Mode::kPhotos : PipelineSetup::Mode::kVideo;
   setup.camera = *summary.camera;
+  std::string camera_rule = summary.camera_rule;
+  if (result.photos && fs::is_directory(request.input)) setup.camera = PhotoStartCamera(request.input, summary, &camera_rule);
   setup.out_dir = request.out_dir;
   setup.gsd_m = request.gsd_m;
   setup.deterministic = request.deterministic;
@@ -87,6 +89,11 @@ ReplayResult ReplayFlight(const ReplayRequest& request, const AppConfig& config,
     milestone += "\n  video container: " + summary.container->BriefReport();
   }
   listener(MilestoneEvent{milestone});
+  if (result.photos) {
+    std::snprintf(header, sizeof(header), "start camera %dx%d, f %.1f px: %s (self-calibrated from the photos)",
+                  setup.camera.width(), setup.camera.height(), setup.camera.fx(), camera_rule.c_str());
+    listener(MilestoneEvent{header});
+  }
   for (const GpsFix& f : log.fixes) pipeline.PushGpsFix(f);
 
   std::unique_ptr<FrameSource> source = OpenFrameSource(request.input, config.frames);

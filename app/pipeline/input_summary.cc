@@ -4,8 +4,12 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <filesystem>
 
+#include "core/geometry/camera_io.h"
+#include "core/sources/exif_camera.h"
+#include "core/sources/image_metadata.h"
 #include "core/base/median.h"
 #include "core/geometry/camera_io.h"
 #include "core/geometry/geodesy.h"
@@ -164,12 +168,12 @@ std::optional<Camera> CameraForPhoto(const std::string& photo_path, std::string*
     }
   }
   if (scaled) return scaled;
-  const std::optional<double> f35 = md.Number("Exif.Photo.FocalLengthIn35mmFilm");
-  if (f35 && *f35 > 0 && w > 0 && h > 0) {
-    // The 35 mm equivalent refers to the 43.27 mm diagonal of a 36 x 24 mm frame.
-    const double f = *f35 * std::hypot(w, h) / 43.2666;
-    *source = "EXIF 35 mm-equivalent focal length " + Format("%.0f mm (nominal pinhole)", *f35);
-    return Camera::Pinhole(w, h, f, f, (w - 1) / 2.0, (h - 1) / 2.0);
+  try {
+    const ExifCamera exif = CameraFromExif(md);
+    *source = exif.rule;
+    return exif.camera;
+  } catch (const InputError& e) {
+    *source = e.what();  // names the photo and what to give
   }
   return std::nullopt;
 }
@@ -239,9 +243,41 @@ InputSummary SummariseInput(const std::string& path, const std::string& camera_p
   } else if (one_photo) {
     s.camera = CameraForPhoto(path, &source);
   }
+  s.camera_rule = source;
   s.camera_text = s.camera ? CameraText(*s.camera, source)
-                           : "none known (give one with --camera PROFILE; profiles in " + CameraProfileDir() + ")";
+                  : !source.empty() ? source + " (profiles in " + CameraProfileDir() + ")"
+                                    : "none known (give one with --camera PROFILE; profiles in " + CameraProfileDir() + ")";
   return s;
+}
+
+Camera PhotoStartCamera(const std::string& folder, const InputSummary& summary, std::string* rule) {
+  *rule = summary.camera_rule;
+  if (summary.camera_rule.rfind("EXIF", 0) != 0) return *summary.camera;
+  std::map<std::pair<int, int>, std::string> first_of_size;
+  std::map<std::pair<int, int>, int> count;
+  std::vector<std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(folder)) {
+    if (e.is_regular_file() && IsJpegPath(e.path().string())) files.push_back(e.path().string());
+  }
+  std::sort(files.begin(), files.end());
+  for (const std::string& f : files) {
+    try {
+      const ImageMetadata md = ReadImageMetadata(f);
+      const std::pair<int, int> size{md.width_px, md.height_px};
+      if (!count[size]++) first_of_size[size] = f;
+    } catch (const InputError&) {
+    }
+  }
+  const auto most =
+      std::max_element(count.begin(), count.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
+  if (most == count.end() ||
+      (most->first.first == summary.camera->width() && most->first.second == summary.camera->height())) {
+    return *summary.camera;
+  }
+  const ExifCamera c = CameraFromExif(ReadImageMetadata(first_of_size[most->first]));
+  *rule = c.rule + " (" + std::filesystem::path(first_of_size[most->first]).filename().string() +
+          ", the folder's most common size)";
+  return c.camera;
 }
 
 }  // namespace orthofuse

@@ -91,12 +91,15 @@ void MappingPipeline::PushGpsFix(const GpsFix& fix) {
   }
 }
 
+Geodetic MappingPipeline::PhotoOrigin() const { return OriginOf(fixes_); }
+
 // Creates the back end from the fixes pushed so far; false while there is none.
 bool MappingPipeline::EnsureBackend() {
   std::lock_guard<std::mutex> lock(fixes_mutex_);
   if (backend_) return true;
   if (fixes_.empty()) return false;
-  const LocalEnu enu(OriginOf(fixes_));
+  if (setup_.mode == PipelineSetup::Mode::kPhotos && photo_enu_ == std::nullopt) return false;  // not before the first photo
+  const LocalEnu enu = photo_enu_ ? *photo_enu_ : LocalEnu(OriginOf(fixes_));
   const Geodetic& o = enu.origin();
   const int epsg = config_.map.Epsg() != 0 ? config_.map.Epsg() : UtmProjection::ForFirstFix(o.lat_deg, o.lon_deg).epsg();
   std::sort(fixes_.begin(), fixes_.end(), [](const GpsFix& a, const GpsFix& b) { return a.t_g_ns < b.t_g_ns; });
@@ -180,6 +183,7 @@ PipelineResult MappingPipeline::Finish() {
   } else {
     FinishPhotos();
     r.slam_s = frames_ > 0 ? SecondsSince(first_frame_) : 0.0;
+    r.slam_report = photo_summary_;
   }
   if (!backend_ && !EnsureBackend()) {
     r.no_georeference_reason = "no GPS fix was given";

@@ -5,6 +5,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -14,6 +15,8 @@
 #include "app/pipeline/session_record.h"
 #include "core/base/bounded_queue.h"
 #include "core/geometry/camera.h"
+#include "core/geometry/geodesy.h"
+#include "core/slam/photo_aligner.h"
 #include "core/slam/keyframe_message.h"
 #include "core/sources/frame_source.h"
 #include "gps_sync/gps_fix.h"
@@ -114,6 +117,7 @@ class MappingPipeline {
   void WriteRecord(const PipelineResult& result);
   void WriteProducts();
   const GpsFix* FixForPhoto(const Frame& frame) const;
+  Geodetic PhotoOrigin() const;  // the earliest fix pushed (fixes_mutex_ held)
 
   const AppConfig& config_;
   PipelineSetup setup_;
@@ -129,6 +133,10 @@ class MappingPipeline {
   std::unique_ptr<Slam> slam_;
   std::unique_ptr<PhotoAligner> aligner_;
   std::vector<int64_t> photos_added_;  // photo mode: frame indices the aligner took
+  std::vector<PhotoPrior> photo_priors_;  // photo mode: their priors, in AddPhoto order
+  std::vector<TimestampNs> photo_t_ns_;   // ... and their times
+  std::optional<LocalEnu> photo_enu_;     // photo mode: the ENU frame of the priors (and the back end)
+  std::string photo_summary_;             // photo mode: the aligner's and the selection's one-line reports
   BoundedQueue<KeyframeMessage> queue_;
   std::thread backend_thread_;
   mutable std::mutex error_mutex_;

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <variant>
 
 #include "app/eval/trajectory_eval.h"
 #include "app/pipeline/app_config.h"
@@ -15,6 +16,7 @@
 #include "app/sim/sim_scenario.h"
 #include "app/sim/simulate.h"
 #include "core/base/config.h"
+#include "core/geometry/camera_io.h"
 #include "core/geometry/geodesy.h"
 #include "gps_sync/gps_log.h"
 #include "tests/testing.h"
@@ -132,7 +134,9 @@ TEST(Run, UsesTheTelemetryTrackInsideTheVideo) {
 }
 
 // Brighton Beach: 18 DJI photos with EXIF GPS and gimbal attitude (real data). The photo
-// aligner ties them, t_vg is known (0), and every photo lands in a georeferenced mosaic.
+// aligner ties them and self-calibrates the camera, t_vg is known (0), the selection leaves
+// out what does not belong in a survey mosaic (with its reason, in photos.csv and a warning),
+// and every photo it keeps lands in a georeferenced mosaic near its own fix.
 TEST(Run, MapsTheBrightonBeachPhotoGridGeoreferenced) {
   ORTHOFUSE_REQUIRE_DATA(data);
   const std::string images = data + "/brighton-beach/images";
@@ -142,9 +146,16 @@ TEST(Run, MapsTheBrightonBeachPhotoGridGeoreferenced) {
   args.out_dir = out;
   args.force = true;
   const AppConfig config = DefaultAppConfig();
-  const ReplayResult result = ReplayFlight(args, config, [](const PipelineEvent&) {});
+  int left_out_warnings = 0, milestones = 0;
+  const ReplayResult result = ReplayFlight(args, config, [&](const PipelineEvent& e) {
+    if (const auto* w = std::get_if<WarningEvent>(&e); w && w->text.find("left out: ") != std::string::npos) {
+      ++left_out_warnings;
+    }
+    if (std::holds_alternative<MilestoneEvent>(e)) ++milestones;
+  });
   ASSERT_TRUE(result.pipeline.georeferenced) << result.pipeline.no_georeference_reason;
-  ASSERT_GT(result.pipeline.keyframes_in_mosaic, 0);
+  ASSERT_GE(result.pipeline.keyframes_in_mosaic, 15);
+  EXPECT_GE(milestones, 4);  // the header, aligning, the aligner's report, the selection's, the camera
   EXPECT_TRUE(fs::exists(out + "/mosaic.vrt"));
   const std::string sync = ReadAll(out + "/sync.json");
   EXPECT_NE(sync.find("\"t_vg_known\": true"), std::string::npos);
@@ -152,8 +163,28 @@ TEST(Run, MapsTheBrightonBeachPhotoGridGeoreferenced) {
   EXPECT_LT(JsonNumber(sync, "residual_rms_m"), 2.0);
   const GpsLog log = ReadGpsLog(images, GpsReaderOptions());
   ASSERT_EQ(log.fixes.size(), 18u);
-  std::ifstream csv(out + "/keyframes.csv");
+
+  // photos.csv: one row per photo; the ones out of the mosaic say why, and each is a warning.
+  std::ifstream photos(out + "/photos.csv");
   std::string line;
+  std::getline(photos, line);
+  EXPECT_EQ(line.rfind("name,id,aligned,group,in_mosaic,reason", 0), 0u) << line;
+  int photo_rows = 0, out_rows = 0;
+  while (std::getline(photos, line)) {
+    ++photo_rows;
+    if (line.find(",0,\"") != std::string::npos && line.find(",0,\"\"") == std::string::npos) ++out_rows;
+  }
+  EXPECT_EQ(photo_rows, 18);
+  EXPECT_EQ(out_rows, 18 - result.pipeline.keyframes_in_mosaic);
+  EXPECT_EQ(left_out_warnings, out_rows);
+
+  // camera.yaml: the refined camera, at the photos' size.
+  const Camera refined = LoadCameraYaml(out + "/camera.yaml");
+  EXPECT_EQ(refined.width(), 2000);
+  EXPECT_EQ(refined.height(), 1125);
+
+  // keyframes.csv: the photos in the mosaic, each near its own fix (same time: t_vg = 0).
+  std::ifstream csv(out + "/keyframes.csv");
   std::getline(csv, line);  // header
   int rows = 0;
   double worst_m = 0;
@@ -161,12 +192,16 @@ TEST(Run, MapsTheBrightonBeachPhotoGridGeoreferenced) {
   while (std::getline(csv, line)) {
     double t, lat, lon, alt;
     ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf", &t, &lat, &lon, &alt), 4) << line;
-    const GpsFix& fix = log.fixes[rows];
-    const Eigen::Vector3d d = enu.Forward(Geodetic{lat, lon, alt}) - enu.Forward(Geodetic{fix.lat_deg, fix.lon_deg, fix.alt_m});
+    const GpsFix* fix = &log.fixes[0];
+    for (const GpsFix& f : log.fixes) {
+      if (std::abs(NsToSeconds(f.t_g_ns) - t) < std::abs(NsToSeconds(fix->t_g_ns) - t)) fix = &f;
+    }
+    const Eigen::Vector3d d =
+        enu.Forward(Geodetic{lat, lon, alt}) - enu.Forward(Geodetic{fix->lat_deg, fix->lon_deg, fix->alt_m});
     worst_m = std::max(worst_m, d.head<2>().norm());
     ++rows;
   }
-  EXPECT_EQ(rows, 18);
+  EXPECT_EQ(rows, result.pipeline.keyframes_in_mosaic);
   EXPECT_LT(worst_m, 5.0);
 }
 

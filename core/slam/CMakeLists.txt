@@ -4,6 +4,7 @@
 orthofuse_add_library(
   NAME orthofuse_slam
   SRCS bundle_adjuster.cc feature_matcher.cc local_mapper.cc orb_extractor.cc photo_aligner.cc
+       photo_aligner_solve.cc photo_bundle.cc photo_georef.cc photo_selection.cc
        position_prior.cc slam_map.cc slam_system.cc slam_tracking.cc two_view_initializer.cc
   PUBLIC_LINK orthofuse_sources Ceres::ceres
 )
@@ -11,6 +12,10 @@ orthofuse_add_test(NAME core/slam/orb_extractor SRCS orb_extractor_test.cc LINK 
 orthofuse_add_test(NAME core/slam/feature_matcher SRCS feature_matcher_test.cc LINK orthofuse_slam)
 orthofuse_add_test(NAME core/slam/two_view_initializer SRCS two_view_initializer_test.cc LINK orthofuse_slam)
 orthofuse_add_test(NAME core/slam/photo_aligner SRCS photo_aligner_test.cc LINK orthofuse_slam)
+orthofuse_add_test(NAME core/slam/photo_aligner_calibration SRCS photo_aligner_calibration_test.cc
+                   LINK orthofuse_slam)
+orthofuse_add_test(NAME core/slam/photo_georef SRCS photo_georef_test.cc LINK orthofuse_slam)
+orthofuse_add_test(NAME core/slam/photo_selection SRCS photo_selection_test.cc LINK orthofuse_slam)
 orthofuse_add_test(NAME core/slam/bundle_adjuster SRCS bundle_adjuster_test.cc LINK orthofuse_slam)
 orthofuse_add_test(NAME core/slam/bundle_adjuster_cost SRCS bundle_adjuster_cost_test.cc LINK orthofuse_slam)
 orthofuse_add_test(NAME core/slam/bundle_adjuster_abort SRCS bundle_adjuster_abort_test.cc LINK orthofuse_slam)

@@ -1,7 +1,7 @@
 # Frame sources (video, frame folder, photo folder, NPU dataset) and image metadata (exiv2).
 orthofuse_add_library(
   NAME orthofuse_sources
-  SRCS frame_folder_source.cc frame_source.cc frame_source_options.cc image_metadata.cc npu_dataset.cc
+  SRCS exif_camera.cc frame_folder_source.cc frame_source.cc frame_source_options.cc image_metadata.cc npu_dataset.cc
        photo_folder_source.cc video_container.cc video_source.cc
   PUBLIC_LINK orthofuse_geometry ${OpenCV_LIBS}
   PRIVATE_LINK exiv2lib PkgConfig::LIBAV
@@ -12,5 +12,6 @@ orthofuse_add_test(NAME core/sources/video_source SRCS video_source_test.cc LINK
 orthofuse_add_test(NAME core/sources/video_container SRCS video_container_test.cc LINK orthofuse_sources)
 orthofuse_add_test(NAME core/sources/photo_folder_source SRCS photo_folder_source_test.cc
                    LINK orthofuse_sources exiv2lib)
+orthofuse_add_test(NAME core/sources/exif_camera SRCS exif_camera_test.cc LINK orthofuse_sources)
 orthofuse_add_test(NAME core/sources/npu_dataset SRCS npu_dataset_test.cc LINK orthofuse_sources)
 orthofuse_add_test(NAME core/sources/frame_source SRCS frame_source_test.cc LINK orthofuse_sources)
