@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <mutex>
 #include <set>
@@ -183,7 +185,13 @@ TEST(ViewEventForwarder, ARealRunsEventsGiveTheSceneTheSessionFilesDescribe) {
     ASSERT_NE(g, nullptr) << f.id;
     ASSERT_EQ(g->ring_m.size(), f.ring_m.size());
     EXPECT_EQ(g->order, f.order);
-    for (size_t k = 0; k < f.ring_m.size(); ++k) EXPECT_NEAR((g->ring_m[k] - f.ring_m[k]).norm(), 0, 0.01);
+    // The same polygon; footprints.geojson orients rings counter-clockwise (RFC 7946), so the
+    // vertex order may differ from the event's: every vertex has its twin within 1 cm.
+    for (const auto& v : f.ring_m) {
+      double nearest = 1e18;
+      for (const auto& w : g->ring_m) nearest = std::min(nearest, (v - w).norm());
+      EXPECT_NEAR(nearest, 0, 0.01);
+    }
   }
   // The status line: the final progress and the last georeference.
   EXPECT_EQ(live.content().status.frames, r.frames);
