@@ -12,9 +12,14 @@ orthofuse_add_library(
     gps_track.cc
     gps_writers.cc
     gpx_reader.cc
+    mavlink.cc
+    mavlink_gps.cc
     nmea_reader.cc
+    nmea_sentence.cc
+    nmea_stream.cc
     srt_reader.cc
     sync_json.cc
+    telemetry_decoder.cc
     time_sync.cc
     time_sync_estimate.cc
   PUBLIC_LINK
@@ -42,3 +47,5 @@ orthofuse_add_test(NAME gps_sync/time_sync_publish SRCS time_sync_publish_test.c
 orthofuse_add_test(NAME gps_sync/gps_track SRCS gps_track_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_extension_test.cc
                    LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/mavlink SRCS mavlink_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/nmea_stream SRCS nmea_stream_test.cc LINK orthofuse_gps_sync)

@@ -1,5 +1,6 @@
 #include "gps_sync/gps_writers.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -60,23 +61,32 @@ void WriteGpsCsv(const std::string& path, const std::vector<GpsFix>& fixes) {
   CloseOrThrow(&out, path);
 }
 
+std::string FormatNmeaFix(const GpsFix& f, bool with_gst) {
+  char buf[256];
+  const CivilTime c = UnixNsToUtc(f.t_g_ns);
+  char hms[16];
+  std::snprintf(hms, sizeof(hms), "%02d%02d%06.3f", c.hour, c.minute, c.second);
+  const std::string lat = NmeaAngle(f.lat_deg, true);
+  const std::string lon = NmeaAngle(f.lon_deg, false);
+  std::snprintf(buf, sizeof(buf), "GPRMC,%s,A,%s,%s,0.0,0.0,%02d%02d%02d,,,A", hms, lat.c_str(),
+                lon.c_str(), c.day, c.month, c.year % 100);
+  std::string out = Sentence(buf) + "\r\n";
+  const double hdop = f.hacc_m ? std::max(0.5, *f.hacc_m / 5.0) : 1.0;
+  std::snprintf(buf, sizeof(buf), "GPGGA,%s,%s,%s,1,12,%.1f,%.3f,M,0.0,M,,", hms, lat.c_str(),
+                lon.c_str(), hdop, f.alt_m);
+  out += Sentence(buf) + "\r\n";
+  if (with_gst && f.hacc_m && f.vacc_m) {
+    // σlat = σlon = hacc, so that a reader's sqrt((σlat² + σlon²) / 2) gives hacc back.
+    std::snprintf(buf, sizeof(buf), "GPGST,%s,,,,,%.3f,%.3f,%.3f", hms, *f.hacc_m, *f.hacc_m,
+                  *f.vacc_m);
+    out += Sentence(buf) + "\r\n";
+  }
+  return out;
+}
+
 void WriteNmea(const std::string& path, const std::vector<GpsFix>& fixes) {
   std::ofstream out = OpenOrThrow(path);
-  char buf[256];
-  for (const GpsFix& f : fixes) {
-    const CivilTime c = UnixNsToUtc(f.t_g_ns);
-    char hms[16];
-    std::snprintf(hms, sizeof(hms), "%02d%02d%06.3f", c.hour, c.minute, c.second);
-    const std::string lat = NmeaAngle(f.lat_deg, true);
-    const std::string lon = NmeaAngle(f.lon_deg, false);
-    std::snprintf(buf, sizeof(buf), "GPRMC,%s,A,%s,%s,0.0,0.0,%02d%02d%02d,,,A", hms, lat.c_str(),
-                  lon.c_str(), c.day, c.month, c.year % 100);
-    out << Sentence(buf) << "\r\n";
-    const double hdop = f.hacc_m ? std::max(0.5, *f.hacc_m / 5.0) : 1.0;
-    std::snprintf(buf, sizeof(buf), "GPGGA,%s,%s,%s,1,12,%.1f,%.3f,M,0.0,M,,", hms, lat.c_str(),
-                  lon.c_str(), hdop, f.alt_m);
-    out << Sentence(buf) << "\r\n";
-  }
+  for (const GpsFix& f : fixes) out << FormatNmeaFix(f, /*with_gst=*/false);
   CloseOrThrow(&out, path);
 }
 

@@ -22,6 +22,12 @@ void WriteGpsCsv(const std::string& path, const std::vector<GpsFix>& fixes);
 // an informal convention only.
 void WriteNmea(const std::string& path, const std::vector<GpsFix>& fixes);
 
+// The sentences WriteNmea writes for one fix ("$GPRMC...*hh\r\n$GPGGA...*hh\r\n"), plus,
+// when `with_gst` and the fix has both accuracies, a $GPGST with σlat = σlon = hacc_m and
+// σalt = vacc_m (so ReadNmeaLog and NmeaStreamParser give the accuracies back). For
+// streaming NMEA (`orthofuse stream`) and tests. Thread-safe.
+std::string FormatNmeaFix(const GpsFix& fix, bool with_gst);
+
 // DJI SRT, in the Mavic 2 style: one subtitle block per fix, the block's start time on the
 // video clock (`fix.t_g_ns - t_vg_ns - video_start_ns`; fixes before the video starts are
 // not written, nor those after `video_end_ns`, as a drone writes subtitles only while it

@@ -1,17 +1,12 @@
 #include "gps_sync/nmea_reader.h"
 
-#include <cmath>
-#include <cctype>
-#include <cstdio>
-#include <limits>
-#include <optional>
+#include <vector>
 
 #include "gps_sync/gps_reader_util.h"
 
 namespace orthofuse {
 namespace {
 
-using gps_internal::ParseFiniteDouble;
 constexpr TimestampNs kDayNs = 86400 * kNsPerSecond;
 
 struct Gst {
@@ -33,200 +28,39 @@ struct RmcDate {
 struct ParseState {
   std::vector<Pending> ggas;
   std::vector<RmcDate> rmcs;
-  std::optional<Gst> pending_gst;
+  // A GST that came before its GGA (a plain flag, not std::optional: GCC 12 warns
+  // -Wmaybe-uninitialized on the optional's payload here).
+  bool has_pending_gst = false;
+  Gst pending_gst;
 };
-
-std::vector<std::string_view> SplitFields(std::string_view body) {
-  std::vector<std::string_view> fields;
-  size_t begin = 0;
-  while (true) {
-    const size_t comma = body.find(',', begin);
-    fields.push_back(body.substr(begin, comma == std::string_view::npos ? body.npos
-                                                                         : comma - begin));
-    if (comma == std::string_view::npos) return fields;
-    begin = comma + 1;
-  }
-}
-
-// "hhmmss[.sss]" → ns since 00:00.
-bool ParseTimeOfDay(std::string_view s, TimestampNs* ns) {
-  int64_t hh = 0, mm = 0;
-  TimestampNs sec_ns = 0;
-  if (s.size() < 6 || !gps_internal::ParseUnsigned(s.substr(0, 2), &hh) ||
-      !gps_internal::ParseUnsigned(s.substr(2, 2), &mm) ||
-      !ParseSeconds(std::string(s.substr(4)), &sec_ns) || hh > 23 || mm > 59 || sec_ns < 0 ||
-      sec_ns >= 61 * kNsPerSecond) {
-    return false;
-  }
-  *ns = (hh * 3600 + mm * 60) * kNsPerSecond + sec_ns;
-  return true;
-}
-
-// "ddmm.mmmm" / "dddmm.mmmm" with hemisphere → signed degrees.
-bool ParseAngle(std::string_view value, std::string_view hemi, double max_deg, double* deg) {
-  double v = 0.0;
-  if (!ParseFiniteDouble(value, &v) || v < 0.0) return false;
-  const double whole = std::floor(v / 100.0);
-  const double minutes = v - whole * 100.0;
-  if (minutes >= 60.0) return false;
-  double d = whole + minutes / 60.0;
-  if (d > max_deg) return false;
-  if (hemi == "S" || hemi == "W") {
-    d = -d;
-  } else if (hemi != "N" && hemi != "E") {
-    return false;
-  }
-  *deg = d;
-  return true;
-}
-
-// Verifies the checksum and returns the text between '$' and '*'; nullopt + reason if bad.
-std::optional<std::string_view> SentenceBody(std::string_view line, bool require_checksum,
-                                             std::string* reason) {
-  if (line.empty() || (line.front() != '$' && line.front() != '!')) {
-    *reason = "not an NMEA sentence (does not start with '$')";
-    return std::nullopt;
-  }
-  const size_t star = line.find('*');
-  if (star == std::string_view::npos) {
-    if (!require_checksum) return line.substr(1);
-    *reason = "no checksum (nmea_require_checksum is true)";
-    return std::nullopt;
-  }
-  const std::string expected = NmeaChecksum(line.substr(0, star));
-  std::string given(line.substr(star + 1));
-  for (char& c : given) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-  if (given != expected) {
-    *reason = "checksum mismatch: sentence says '" + std::string(line.substr(star + 1)) +
-              "', computed " + expected;
-    return std::nullopt;
-  }
-  return line.substr(1, star - 1);
-}
-
-bool ParseGgaAltitude(const std::vector<std::string_view>& f, GpsFix* fix, std::string* reason) {
-  if (f[9].empty()) {
-    fix->alt_m = std::numeric_limits<double>::quiet_NaN();
-    fix->alt_ref = AltitudeReference::kUnknown;
-    return true;
-  }
-  double msl = 0.0, sep = 0.0;
-  if (!ParseFiniteDouble(f[9], &msl)) {
-    *reason = "GGA altitude '" + std::string(f[9]) + "' is not a number";
-    return false;
-  }
-  fix->alt_m = msl;
-  fix->alt_ref = AltitudeReference::kMeanSeaLevel;
-  if (f.size() > 11 && !f[11].empty()) {
-    if (!ParseFiniteDouble(f[11], &sep)) {
-      *reason = "GGA geoid separation '" + std::string(f[11]) + "' is not a number";
-      return false;
-    }
-    fix->alt_m = msl + sep;
-    fix->alt_ref = AltitudeReference::kEllipsoid;
-  }
-  return true;
-}
-
-bool ParseGga(const std::vector<std::string_view>& f, GpsFix* fix, std::string* reason) {
-  if (f.size() < 10) {
-    *reason = "GGA has " + std::to_string(f.size()) + " fields, expected at least 10";
-    return false;
-  }
-  if (!ParseTimeOfDay(f[1], &fix->t_g_ns)) {
-    *reason = "GGA time '" + std::string(f[1]) + "' is not hhmmss.ss";
-    return false;
-  }
-  if (f[6] == "0" || f[6].empty()) {
-    *reason = "GGA fix quality " + std::string(f[6].empty() ? "empty" : "0") + " (no fix)";
-    return false;
-  }
-  if (!ParseAngle(f[2], f[3], 90.0, &fix->lat_deg) ||
-      !ParseAngle(f[4], f[5], 180.0, &fix->lon_deg)) {
-    *reason = "GGA position '" + std::string(f[2]) + "," + std::string(f[3]) + "," +
-              std::string(f[4]) + "," + std::string(f[5]) + "' is not ddmm.mm,N|S,dddmm.mm,E|W";
-    return false;
-  }
-  return ParseGgaAltitude(f, fix, reason);
-}
-
-// RMC with status A → its date; returns false (with reason) when malformed. A void RMC
-// (status V) sets *dated false and is not an error.
-bool ParseRmc(const std::vector<std::string_view>& f, RmcDate* date, bool* dated,
-              std::string* reason) {
-  *dated = false;
-  if (f.size() < 10) {
-    *reason = "RMC has " + std::to_string(f.size()) + " fields, expected at least 10";
-    return false;
-  }
-  if (f[2] != "A") return true;
-  int64_t ddmmyy = 0;
-  if (!ParseTimeOfDay(f[1], &date->tod_ns) || f[9].size() != 6 ||
-      !gps_internal::ParseUnsigned(f[9], &ddmmyy)) {
-    *reason = "RMC time '" + std::string(f[1]) + "' or date '" + std::string(f[9]) +
-              "' malformed";
-    return false;
-  }
-  const int day = static_cast<int>(ddmmyy / 10000), month = static_cast<int>(ddmmyy / 100 % 100);
-  const int yy = static_cast<int>(ddmmyy % 100);
-  if (day < 1 || day > 31 || month < 1 || month > 12) {
-    *reason = "RMC date '" + std::string(f[9]) + "' is not ddmmyy";
-    return false;
-  }
-  // Two-digit years: 80..99 → 19xx, 00..79 → 20xx (GPS began in 1980).
-  date->day_start_ns = UtcToUnixNs(yy >= 80 ? 1900 + yy : 2000 + yy, month, day, 0, 0, 0.0);
-  *dated = true;
-  return true;
-}
-
-bool ParseGst(const std::vector<std::string_view>& f, Gst* gst, std::string* reason) {
-  double lat_err = 0.0, lon_err = 0.0, alt_err = 0.0;
-  if (f.size() < 9 || !ParseTimeOfDay(f[1], &gst->tod_ns) ||
-      !ParseFiniteDouble(f[6], &lat_err) || !ParseFiniteDouble(f[7], &lon_err) ||
-      !ParseFiniteDouble(f[8], &alt_err) || lat_err < 0 || lon_err < 0 || alt_err < 0) {
-    *reason = "GST malformed (expected time and non-negative σlat, σlon, σalt in fields 6-8)";
-    return false;
-  }
-  gst->hacc_m = std::sqrt((lat_err * lat_err + lon_err * lon_err) / 2.0);
-  gst->vacc_m = alt_err;
-  return true;
-}
 
 void AttachGst(const Gst& gst, GpsFix* fix) {
   fix->hacc_m = gst.hacc_m;
   fix->vacc_m = gst.vacc_m;
 }
 
-// Parses one sentence into `state`; returns false with reason when it must be skipped.
-bool ParseSentence(std::string_view body, int64_t line_no, ParseState* state,
-                   std::string* reason) {
-  const std::vector<std::string_view> f = SplitFields(body);
-  const std::string_view type = f[0].size() == 5 ? f[0].substr(2) : std::string_view();
-  if (type == "GGA") {
-    Pending p{GpsFix{}, state->rmcs.size()};
+// Uses one decoded sentence in `state`.
+void UseSentence(const NmeaSentence& s, int64_t line_no, ParseState* state) {
+  if (s.type == NmeaType::kGga) {
+    Pending p{s.fix, state->rmcs.size()};
     p.fix.source_line = line_no;
-    if (!ParseGga(f, &p.fix, reason)) return false;
-    if (state->pending_gst && state->pending_gst->tod_ns == p.fix.t_g_ns) {
-      AttachGst(*state->pending_gst, &p.fix);
-      state->pending_gst.reset();
+    if (state->has_pending_gst && state->pending_gst.tod_ns == p.fix.t_g_ns) {
+      AttachGst(state->pending_gst, &p.fix);
+      state->has_pending_gst = false;
     }
     state->ggas.push_back(std::move(p));
-  } else if (type == "RMC") {
-    RmcDate date{};
-    bool dated = false;
-    if (!ParseRmc(f, &date, &dated, reason)) return false;
-    if (dated) state->rmcs.push_back(date);
-  } else if (type == "GST") {
-    Gst gst;
-    if (!ParseGst(f, &gst, reason)) return false;
+  } else if (s.type == NmeaType::kRmc) {
+    if (s.rmc_dated) state->rmcs.push_back(RmcDate{s.tod_ns, s.rmc_day_start_ns});
+  } else if (s.type == NmeaType::kGst) {
+    const Gst gst{s.tod_ns, s.gst_hacc_m, s.gst_vacc_m};
     GpsFix* last = state->ggas.empty() ? nullptr : &state->ggas.back().fix;
     if (last != nullptr && last->t_g_ns == gst.tod_ns && !last->hacc_m) {
       AttachGst(gst, last);
     } else {
       state->pending_gst = gst;
+      state->has_pending_gst = true;
     }
   }
-  return true;
 }
 
 // Turns each GGA's time of day into ns since the epoch (see the header for the rules).
@@ -245,27 +79,11 @@ void AssignDates(ParseState* state, InputReport* report) {
   }
   for (Pending& p : state->ggas) {
     const RmcDate& rmc = state->rmcs[p.rmc_before > 0 ? p.rmc_before - 1 : 0];
-    TimestampNs day = rmc.day_start_ns;
-    const TimestampNs diff = p.fix.t_g_ns - rmc.tod_ns;
-    if (diff > kDayNs / 2) day -= kDayNs;
-    if (diff < -kDayNs / 2) day += kDayNs;
-    p.fix.t_g_ns += day;
+    p.fix.t_g_ns += NmeaDayOf(p.fix.t_g_ns, rmc.tod_ns, rmc.day_start_ns);
   }
 }
 
 }  // namespace
-
-std::string NmeaChecksum(std::string_view sentence) {
-  if (!sentence.empty() && (sentence.front() == '$' || sentence.front() == '!')) {
-    sentence.remove_prefix(1);
-  }
-  const size_t star = sentence.find('*');
-  unsigned char x = 0;
-  for (const char c : sentence.substr(0, star)) x ^= static_cast<unsigned char>(c);
-  char buf[3];
-  std::snprintf(buf, sizeof(buf), "%02X", x);
-  return buf;
-}
 
 GpsLog ReadNmeaLog(const std::string& path, const GpsReaderOptions& options) {
   const std::vector<std::string> lines =
@@ -280,8 +98,12 @@ GpsLog ReadNmeaLog(const std::string& path, const GpsReaderOptions& options) {
     if (text.empty()) continue;
     ++records;
     std::string reason;
-    const auto body = SentenceBody(text, options.nmea_require_checksum, &reason);
-    if (!body || !ParseSentence(*body, line_no, &state, &reason)) report.Skip(line_no, reason);
+    NmeaSentence sentence;
+    if (DecodeNmeaSentence(text, options.nmea_require_checksum, &sentence, &reason)) {
+      UseSentence(sentence, line_no, &state);
+    } else {
+      report.Skip(line_no, reason);
+    }
   }
   AssignDates(&state, &report);
   std::vector<GpsFix> fixes;

@@ -5,6 +5,7 @@
 
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/gps_reader_options.h"
+#include "gps_sync/nmea_sentence.h"
 
 namespace orthofuse {
 
@@ -27,8 +28,6 @@ namespace orthofuse {
 // Throws InputError when the file cannot be opened or gives no fix. Thread-safe.
 GpsLog ReadNmeaLog(const std::string& path, const GpsReaderOptions& options);
 
-// The NMEA checksum of a sentence: XOR of the characters between '$' (exclusive) and '*'
-// (exclusive, or the end), as two upper-case hex digits. Input may start with '$'.
-std::string NmeaChecksum(std::string_view sentence);
+// NmeaChecksum() is declared in gps_sync/nmea_sentence.h.
 
 }  // namespace orthofuse
