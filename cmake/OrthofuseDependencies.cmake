@@ -16,6 +16,9 @@ find_package(benchmark REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
 pkg_check_modules(TINYXML2 REQUIRED IMPORTED_TARGET tinyxml2)
+# gpsd's client library (libgps-dev): the gpsd:// telemetry source (gps_sync/telemetry_gpsd.cc).
+pkg_check_modules(LIBGPS REQUIRED IMPORTED_TARGET libgps)
+find_package(Threads REQUIRED)
 
 # GeographicLib's Find module gives variables only; wrap them in a target.
 if(NOT TARGET GeographicLib::GeographicLib)

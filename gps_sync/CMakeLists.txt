@@ -20,14 +20,20 @@ orthofuse_add_library(
     srt_reader.cc
     sync_json.cc
     telemetry_decoder.cc
+    telemetry_gpsd.cc
+    telemetry_links.cc
+    telemetry_sender.cc
+    telemetry_source.cc
     time_sync.cc
     time_sync_estimate.cc
   PUBLIC_LINK
     orthofuse_core
     GeographicLib::GeographicLib
     Ceres::ceres
+    Threads::Threads
   PRIVATE_LINK
     PkgConfig::TINYXML2
+    PkgConfig::LIBGPS
 )
 
 orthofuse_add_test(NAME gps_sync/gps_reader_options SRCS gps_reader_options_test.cc
@@ -49,3 +55,7 @@ orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_exte
                    LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/mavlink SRCS mavlink_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/nmea_stream SRCS nmea_stream_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/telemetry_source SRCS telemetry_source_test.cc
+                   LINK orthofuse_gps_sync TIMEOUT 60)
+orthofuse_add_test(NAME gps_sync/telemetry_sender SRCS telemetry_sender_test.cc
+                   LINK orthofuse_gps_sync TIMEOUT 60)

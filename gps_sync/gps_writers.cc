@@ -63,7 +63,10 @@ void WriteGpsCsv(const std::string& path, const std::vector<GpsFix>& fixes) {
 
 std::string FormatNmeaFix(const GpsFix& f, bool with_gst) {
   char buf[256];
-  const CivilTime c = UnixNsToUtc(f.t_g_ns);
+  // Rounded to the millisecond first, so that 59.9996 s prints as the next minute's 00.000
+  // rather than as "60.000".
+  const TimestampNs ms = f.t_g_ns >= 0 ? (f.t_g_ns + 500000) / 1000000 : -((-f.t_g_ns + 500000) / 1000000);
+  const CivilTime c = UnixNsToUtc(ms * 1000000);
   char hms[16];
   std::snprintf(hms, sizeof(hms), "%02d%02d%06.3f", c.hour, c.minute, c.second);
   const std::string lat = NmeaAngle(f.lat_deg, true);

@@ -1,6 +1,7 @@
 #include "gps_sync/mavlink.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -92,8 +93,40 @@ void MavlinkParser::Feed(const uint8_t* data, size_t size) {
 void MavlinkParser::EndOfDatagram() {
   if (!buffer_.empty()) {
     ++stats_.truncated;
+    const bool v2 = buffer_[0] == kMavlinkStxV2;
+    std::string what = "truncated: MAVLink v" + std::string(v2 ? "2" : "1") + " packet cut after " +
+                       std::to_string(buffer_.size()) + " bytes";
+    if (buffer_.size() >= 2) {
+      const size_t header = v2 ? kV2Header : kV1Header;
+      const size_t sig = v2 && buffer_.size() > 2 && (buffer_[2] & kMavlinkIncompatSigned)
+                             ? kMavlinkSignatureSize : 0;
+      what += " of " + std::to_string(header + buffer_[1] + 2 + sig);
+    }
+    Issue(what + "; bytes " + HexBytes(buffer_.data(), buffer_.size()));
     buffer_.clear();
   }
+}
+
+std::vector<std::string> MavlinkParser::TakeIssues() {
+  std::vector<std::string> out;
+  out.swap(issues_);
+  return out;
+}
+
+void MavlinkParser::Issue(std::string text) {
+  if (issues_.size() < kMaxIssues) issues_.push_back(std::move(text));
+}
+
+std::string HexBytes(const uint8_t* data, size_t size, size_t max_bytes) {
+  static const char kHex[] = "0123456789ABCDEF";
+  std::string out;
+  for (size_t i = 0; i < size && i < max_bytes; ++i) {
+    if (i > 0) out.push_back(' ');
+    out.push_back(kHex[data[i] >> 4]);
+    out.push_back(kHex[data[i] & 15]);
+  }
+  if (size > max_bytes) out += " ...";
+  return out;
 }
 
 std::optional<MavlinkPacket> MavlinkParser::Next() {
@@ -153,6 +186,13 @@ bool MavlinkParser::ParseOne() {
   const uint16_t given = buffer_[header + len] | (buffer_[header + len + 1] << 8);
   if (crc != given) {
     ++stats_.bad_crc;
+    char text[160];
+    std::snprintf(text, sizeof(text),
+                  "bad CRC: MAVLink v%d seq %u sysid %u compid %u msgid %u len %zu, CRC 0x%04X on "
+                  "the wire, 0x%04X computed; bytes ",
+                  v2 ? 2 : 1, buffer_[v2 ? 4 : 2], buffer_[v2 ? 5 : 3], buffer_[v2 ? 6 : 4],
+                  static_cast<unsigned>(msgid), len, given, crc);
+    Issue(text + HexBytes(buffer_.data(), total));
     DropFront(1);  // resynchronise on the next STX, possibly inside this candidate
     return true;
   }

@@ -20,6 +20,7 @@
 #include <cstdint>
 #include <deque>
 #include <optional>
+#include <string>
 #include <vector>
 
 namespace orthofuse {
@@ -93,15 +94,28 @@ class MavlinkParser {
 
   const MavlinkParserStats& stats() const { return stats_; }
 
+  // What was rejected since the last call, one line per bad-CRC or truncated packet naming
+  // it: "bad CRC: MAVLink v2 seq 12 sysid 1 compid 1 msgid 33 len 28, CRC 0x1A2B on the
+  // wire, 0x3C4D computed; bytes FD 1C 00 ...". At most kMaxIssues are held (the counters
+  // in stats() count them all).
+  std::vector<std::string> TakeIssues();
+  static constexpr size_t kMaxIssues = 32;
+
  private:
   // Parses from the front of buffer_; false when more bytes are needed.
   bool ParseOne();
   void DropFront(size_t n);
+  void Issue(std::string text);
 
   std::vector<uint8_t> buffer_;
   std::deque<MavlinkPacket> ready_;
   MavlinkParserStats stats_;
+  std::vector<std::string> issues_;
 };
+
+// The first `max_bytes` of a buffer as hex, "FD 1C 00 ..." (with " ..." when cut), for
+// messages.
+std::string HexBytes(const uint8_t* data, size_t size, size_t max_bytes = 16);
 
 // Frames a payload as one packet: trims trailing zeros for v2 (keeping at least one byte),
 // sets the signed flag and appends a 13-byte signature block (link id 0, timestamp, and a

@@ -11,6 +11,24 @@ namespace {
 
 constexpr TimestampNs kDayNs = 86400 * kNsPerSecond;
 
+// A line for a message: at most 100 characters, bytes outside printable ASCII as \xHH.
+std::string Printable(std::string_view text) {
+  std::string out;
+  for (size_t i = 0; i < text.size() && i < 100; ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    if (c >= 32 && c < 127) {
+      out.push_back(static_cast<char>(c));
+    } else {
+      static const char kHex[] = "0123456789ABCDEF";
+      out += "\\x";
+      out.push_back(kHex[c >> 4]);
+      out.push_back(kHex[c & 15]);
+    }
+  }
+  if (text.size() > 100) out += "...";
+  return out;
+}
+
 }  // namespace
 
 bool NmeaStreamOptions::Check(std::string* reason) const {
@@ -41,6 +59,9 @@ void NmeaStreamParser::Feed(const char* data, size_t size, const ArrivalStamp& a
     if (overlong_) continue;
     if (line_.size() >= options_.max_line_bytes) {
       ++stats_.overlong;
+      ++stats_.lines;
+      Issue("line " + std::to_string(stats_.lines) + ": longer than " +
+            std::to_string(options_.max_line_bytes) + " bytes (not NMEA); dropped up to its end");
       overlong_ = true;
       line_.clear();
       continue;
@@ -56,9 +77,26 @@ void NmeaStreamParser::EndOfDatagram(const ArrivalStamp& arrival,
   line_.clear();
 }
 
+std::vector<std::string> NmeaStreamParser::TakeIssues() {
+  std::vector<std::string> out;
+  out.swap(issues_);
+  return out;
+}
+
+void NmeaStreamParser::Issue(std::string text) {
+  if (issues_.size() < kMaxIssues) issues_.push_back(std::move(text));
+}
+
 void NmeaStreamParser::Line(const ArrivalStamp& arrival, std::vector<TelemetryFix>* out) {
+  if (gps_internal::Trim(line_).empty()) return;
+  ++stats_.lines;
   const size_t dollar = line_.find_last_of("$!");
-  if (dollar == std::string::npos) return;  // empty line or junk without a sentence
+  if (dollar == std::string::npos) {
+    ++stats_.malformed;
+    Issue("line " + std::to_string(stats_.lines) + ": not an NMEA sentence (no '$'): '" +
+          Printable(line_) + "'");
+    return;
+  }
   const std::string_view text = gps_internal::Trim(std::string_view(line_).substr(dollar));
   NmeaSentence s;
   std::string reason;
@@ -68,7 +106,7 @@ void NmeaStreamParser::Line(const ArrivalStamp& arrival, std::vector<TelemetryFi
     } else {
       ++stats_.malformed;
     }
-    VLOG(2) << "NMEA stream: skipped '" << text << "': " << reason;
+    Issue("line " + std::to_string(stats_.lines) + ": " + reason + ": '" + Printable(text) + "'");
     return;
   }
   ++stats_.sentences;

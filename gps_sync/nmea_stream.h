@@ -28,6 +28,7 @@ struct NmeaStreamOptions {
 // What the parser has seen. Plain counters.
 struct NmeaStreamStats {
   int64_t bytes = 0;
+  int64_t lines = 0;          // non-empty lines seen
   int64_t sentences = 0;      // lines that decoded (checksum good or not required)
   int64_t bad_checksum = 0;   // lines with a wrong (or, when required, missing) checksum
   int64_t malformed = 0;      // other skipped lines: malformed GGA/RMC/GST, GGA without a fix
@@ -66,10 +67,17 @@ class NmeaStreamParser {
 
   const NmeaStreamStats& stats() const { return stats_; }
 
+  // What was skipped since the last call, one line per rejected line naming it by its
+  // number in the stream: "line 17: checksum mismatch: ...: '$GPGGA,...*4F'". At most
+  // kMaxIssues are held (the counters in stats() count them all).
+  std::vector<std::string> TakeIssues();
+  static constexpr size_t kMaxIssues = 32;
+
  private:
   void Line(const ArrivalStamp& arrival, std::vector<TelemetryFix>* out);
   void Use(const NmeaSentence& s, const ArrivalStamp& arrival, std::vector<TelemetryFix>* out);
   void Emit(std::vector<TelemetryFix>* out);
+  void Issue(std::string text);
 
   struct Held {
     TelemetryFix fix;  // fix.t_g_ns holds the time of day
@@ -78,6 +86,8 @@ class NmeaStreamParser {
   NmeaStreamOptions options_;
   NmeaStreamStats stats_;
   std::string line_;
+  int64_t lines_ = 0;      // lines seen (1-based number of the current one)
+  std::vector<std::string> issues_;
   bool overlong_ = false;  // dropping bytes up to the next line end
   std::optional<Held> held_;
   std::optional<NmeaSentence> early_gst_;  // a GST that came before its GGA

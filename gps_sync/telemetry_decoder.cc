@@ -45,6 +45,7 @@ TelemetryDecoder::TelemetryDecoder(const TelemetryDecoderOptions& options)
 
 void TelemetryDecoder::Feed(const uint8_t* data, size_t size, const ArrivalStamp& arrival,
                             std::vector<TelemetryFix>* out) {
+  if (bytes_ == 0) first_bytes_ = HexBytes(data, size, 24);
   bytes_ += static_cast<int64_t>(size);
   if (format_ != TelemetryFormat::kMavlink) {
     nmea_.Feed(reinterpret_cast<const char*>(data), size, arrival, out);
@@ -85,6 +86,31 @@ void TelemetryDecoder::Decide() {
     return;
   }
   LOG(INFO) << "telemetry: the stream is " << ToString(format_);
+  // The other parser's complaints about the bytes before the decision are noise.
+  if (format_ == TelemetryFormat::kMavlink) nmea_.TakeIssues();
+  if (format_ == TelemetryFormat::kNmea) mavlink_.TakeIssues();
+}
+
+std::vector<std::string> TelemetryDecoder::TakeIssues() {
+  std::vector<std::string> out;
+  if (format_ == TelemetryFormat::kAuto && bytes_ < kSniffBytes) return out;
+  if (format_ == TelemetryFormat::kAuto && !sniff_warned_) {
+    sniff_warned_ = true;
+    out.push_back("no MAVLink packet (good CRC) or NMEA GGA/RMC/GST sentence in the first " +
+                  std::to_string(bytes_) + " bytes; they begin " + first_bytes_ +
+                  " (set the format explicitly: ?format=nmea or ?format=mavlink)");
+  }
+  if (format_ != TelemetryFormat::kNmea) {
+    for (std::string& s : mavlink_.TakeIssues()) out.push_back(std::move(s));
+  } else {
+    mavlink_.TakeIssues();
+  }
+  if (format_ != TelemetryFormat::kMavlink) {
+    for (std::string& s : nmea_.TakeIssues()) out.push_back(std::move(s));
+  } else {
+    nmea_.TakeIssues();
+  }
+  return out;
 }
 
 TelemetryDecoderStats TelemetryDecoder::stats() const {

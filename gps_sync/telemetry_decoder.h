@@ -67,6 +67,14 @@ class TelemetryDecoder {
   TelemetryFormat format() const { return format_; }
   TelemetryDecoderStats stats() const;
 
+  // The rejected packets and lines since the last call (MavlinkParser::TakeIssues,
+  // NmeaStreamParser::TakeIssues), of the format in use. While the format is still being
+  // sniffed nothing is returned (the wrong parser's complaints are noise), unless no unit
+  // has been recognised in the first kSniffBytes: then one line saying so with the first
+  // bytes, and from then on both parsers' issues.
+  std::vector<std::string> TakeIssues();
+  static constexpr int64_t kSniffBytes = 4096;
+
  private:
   void DrainMavlink(const ArrivalStamp& arrival, std::vector<TelemetryFix>* out);
   void Decide();
@@ -77,6 +85,8 @@ class TelemetryDecoder {
   MavlinkGpsDecoder mavlink_gps_;
   NmeaStreamParser nmea_;
   int64_t bytes_ = 0;
+  bool sniff_warned_ = false;
+  std::string first_bytes_;  // hex of the first bytes, for the sniffing warning
 };
 
 }  // namespace orthofuse
