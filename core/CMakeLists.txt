@@ -14,6 +14,7 @@ orthofuse_add_library(
     image_metadata.cc
     input_error.cc
     lattice.cc
+    live_video_source.cc
     npu_dataset.cc
     orb_extractor.cc
     photo_aligner.cc
@@ -30,6 +31,7 @@ orthofuse_add_library(
     trajectory_eval.cc
     two_view_initializer.cc
     video_source.cc
+    video_streamer.cc
   PUBLIC_LINK
     Eigen3::Eigen
     ${OpenCV_LIBS}
@@ -53,6 +55,7 @@ orthofuse_add_test(NAME core/camera_io SRCS camera_io_test.cc LINK orthofuse_cor
 orthofuse_add_test(NAME core/frame_source_options SRCS frame_source_options_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/frame_folder_source SRCS frame_folder_source_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/video_source SRCS video_source_test.cc LINK orthofuse_core)
+orthofuse_add_test(NAME core/live_video_source SRCS live_video_source_test.cc LINK orthofuse_core TIMEOUT 120)
 orthofuse_add_test(NAME core/photo_folder_source SRCS photo_folder_source_test.cc LINK orthofuse_core exiv2lib)
 orthofuse_add_test(NAME core/npu_dataset SRCS npu_dataset_test.cc LINK orthofuse_core)
 orthofuse_add_test(NAME core/frame_source SRCS frame_source_test.cc LINK orthofuse_core)
