@@ -5,6 +5,7 @@ orthofuse_add_library(
     app_config.cc
     config_command.cc
     eval_command.cc
+    flight_streamer.cc
     footprint_coverage.cc
     gps_synth_command.cc
     info_command.cc
@@ -21,6 +22,7 @@ orthofuse_add_library(
     sim_truth.cc
     simulate_command.cc
     slam_command.cc
+    stream_command.cc
   PUBLIC_LINK
     orthofuse_render
 )
@@ -43,3 +45,4 @@ orthofuse_add_test(NAME app/map SRCS map_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/eval_command SRCS eval_command_test.cc LINK orthofuse_app)
 orthofuse_add_test(NAME app/slam SRCS slam_test.cc LINK orthofuse_app TIMEOUT 600)
 orthofuse_add_test(NAME app/run SRCS run_test.cc LINK orthofuse_app TIMEOUT 600)
+orthofuse_add_test(NAME app/stream SRCS stream_test.cc LINK orthofuse_app TIMEOUT 120)

@@ -10,6 +10,7 @@
 #include "app/map_command.h"
 #include "app/run_command.h"
 #include "app/slam_command.h"
+#include "app/stream_command.h"
 #include "app/gps_synth_command.h"
 #include "core/input_error.h"
 
@@ -166,6 +167,33 @@ int main(int argc, char** argv) {
   export_cmd->add_option("--xyz-format", export_args.xyz_format, "PNG or WEBP")
       ->check(CLI::IsMember({"PNG", "WEBP"}));
 
+  orthofuse::StreamArgs stream_args;
+  stream_args.options.video_url = "udp://127.0.0.1:5600";
+  stream_args.options.telemetry_url = "udp://127.0.0.1:14551";
+  double stream_t_vg = 0.0;
+  CLI::Option* stream_t_vg_opt = nullptr;
+  CLI::App* stream_cmd = app.add_subcommand(
+      "stream", "play a flight folder as a live drone: H.264 MPEG-TS video and NMEA/MAVLink telemetry");
+  {
+    orthofuse::FlightStreamOptions& so = stream_args.options;
+    stream_cmd->add_option("flight", so.flight, "flight folder (simulate's output), frame folder, NPU dataset or video")
+        ->required();
+    stream_cmd->add_option("--video", so.video_url, "video destination, e.g. udp://127.0.0.1:5600 (\"\": none)")
+        ->capture_default_str();
+    stream_cmd->add_option("--telemetry", so.telemetry_url, "telemetry destination, udp://IPv4:PORT (\"\": none)")
+        ->capture_default_str();
+    stream_cmd->add_option("--format", so.format, "telemetry format")->check(CLI::IsMember({"nmea", "mavlink"}))
+        ->capture_default_str();
+    stream_cmd->add_option("--mavlink-version", so.mavlink_version, "MAVLink 1 or 2")->check(CLI::IsMember({1, 2}));
+    stream_cmd->add_option("--speed", so.speed, "playback speed")->check(CLI::Range(0.1, 10.0))->capture_default_str();
+    stream_cmd->add_option("--gps", so.gps, "GPS log to send (default: the flight's log with the most fixes)");
+    stream_t_vg_opt = stream_cmd->add_option("--t-vg", stream_t_vg,
+                                             "true clock offset t_g - t_v, seconds (default: truth/scenario.yaml)");
+    stream_cmd->add_flag("--keep-gps-time", so.keep_gps_time, "send the log's own fix times, not re-based to now");
+    stream_cmd->add_option("--max-frames", so.max_frames, "stop after this many frames")->check(CLI::NonNegativeNumber);
+    stream_cmd->add_option("--bitrate", so.bitrate_kbps, "video bitrate, kbit/s (default: constant quality)")
+        ->check(CLI::NonNegativeNumber);
+  }
   CLI11_PARSE(app, argc, argv);
   FLAGS_v = verbosity;
   FLAGS_minloglevel = verbosity > 0 ? google::GLOG_INFO : google::GLOG_WARNING;
@@ -188,6 +216,10 @@ int main(int argc, char** argv) {
     if (*run_cmd) return orthofuse::RunRun(run_args, config);
     if (*slam_cmd) return orthofuse::RunSlam(slam_args, config);
     if (*synth_cmd) return orthofuse::RunGpsSynth(synth_args);
+    if (*stream_cmd) {
+      if (stream_t_vg_opt->count() > 0) stream_args.options.t_vg_s = stream_t_vg;
+      return orthofuse::RunStream(stream_args, config);
+    }
     if (*export_cmd) {
       if (export_args.xyz_min_zoom >= 0 && export_args.xyz_max_zoom < export_args.xyz_min_zoom) {
         export_args.xyz_max_zoom = export_args.xyz_min_zoom;

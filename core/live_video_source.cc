@@ -28,6 +28,35 @@ std::mutex& EnvMutex() {
   return m;
 }
 
+// Sets an environment variable for its lifetime (when `value` is not empty), then puts back
+// what was there. Callers hold EnvMutex().
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    if (value.empty()) return;
+    const char* old = std::getenv(name);
+    had_ = old != nullptr;
+    if (had_) saved_ = old;
+    ::setenv(name, value.c_str(), 1);
+    set_ = true;
+  }
+  ~ScopedEnv() {
+    if (!set_) return;
+    if (had_) {
+      ::setenv(name_, saved_.c_str(), 1);
+    } else {
+      ::unsetenv(name_);
+    }
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  bool set_ = false, had_ = false;
+  std::string saved_;
+};
+
 // The FFmpeg options for one source ("key;value|key;value").
 std::string CaptureOptions(const std::string& url, LiveVideoKind kind, const LiveVideoOptions& o) {
   std::vector<std::string> items;
@@ -63,6 +92,7 @@ bool LiveVideoOptions::Check(std::string* reason) const {
   if (open_timeout_ms < 100) return fail("open_timeout_ms: must be >= 100");
   if (read_timeout_ms < 100) return fail("read_timeout_ms: must be >= 100");
   if (analyze_ms < 0) return fail("analyze_ms: must be >= 0");
+  if (decoder_threads < 0 || decoder_threads > 16) return fail("decoder_threads: must be 0..16");
   if (reopen_min_ms < 10) return fail("reopen_min_ms: must be >= 10");
   if (reopen_max_ms < reopen_min_ms) return fail("reopen_max_ms: must be >= reopen_min_ms");
   return true;
@@ -171,9 +201,9 @@ bool LiveVideoSource::Open(cv::VideoCapture* capture) {
                                    cv::CAP_PROP_READ_TIMEOUT_MSEC, options_.read_timeout_ms};
   const std::string ffmpeg_options = CaptureOptions(url_, kind_, options_);
   std::lock_guard<std::mutex> env_lock(EnvMutex());
-  const char* old = std::getenv("OPENCV_FFMPEG_CAPTURE_OPTIONS");
-  const std::string saved = old == nullptr ? "" : old;
-  if (!ffmpeg_options.empty()) ::setenv("OPENCV_FFMPEG_CAPTURE_OPTIONS", ffmpeg_options.c_str(), 1);
+  ScopedEnv capture_options("OPENCV_FFMPEG_CAPTURE_OPTIONS", ffmpeg_options);
+  ScopedEnv threads("OPENCV_FFMPEG_THREADS", kind_ == LiveVideoKind::kStream && options_.decoder_threads > 0
+                                                 ? std::to_string(options_.decoder_threads) : "");
   VLOG(1) << url_ << ": opening with OPENCV_FFMPEG_CAPTURE_OPTIONS=" << ffmpeg_options;
   bool ok = false;
   try {
@@ -181,11 +211,6 @@ bool LiveVideoSource::Open(cv::VideoCapture* capture) {
   } catch (const cv::Exception& e) {
     std::lock_guard<std::mutex> lock(mutex_);
     stats_.last_error = e.what();
-  }
-  if (old == nullptr) {
-    ::unsetenv("OPENCV_FFMPEG_CAPTURE_OPTIONS");
-  } else {
-    ::setenv("OPENCV_FFMPEG_CAPTURE_OPTIONS", saved.c_str(), 1);
   }
   return ok && capture->isOpened();
 }

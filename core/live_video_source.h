@@ -49,6 +49,10 @@ struct LiveVideoOptions {
   int analyze_ms = 1000;       // analyzeduration with low_delay: must cover a keyframe
   // Extra FFmpeg options, "key;value|key;value" (OpenCV's syntax), appended to the above.
   std::string ffmpeg_options;
+  // Decoder threads for streams (OPENCV_FFMPEG_THREADS while opening; 0: OpenCV's default,
+  // one per CPU). FFmpeg's frame threading holds threads - 1 frames back, which is latency
+  // and, at the end of a stream, frames never delivered; 1 decodes each frame as it arrives.
+  int decoder_threads = 1;
   bool realtime = false;       // files: deliver at the file's own rate (PTS), as if live
   int reopen_min_ms = 250;     // first reopen after a failure or end of stream, ms >= 10
   int reopen_max_ms = 4000;    // back-off doubles up to this, ms >= reopen_min_ms
