@@ -12,3 +12,9 @@ orthofuse_set_warnings(blender_benchmark)
 add_executable(survey_benchmark survey_benchmark.cc)
 target_link_libraries(survey_benchmark PRIVATE orthofuse_render orthofuse_blender)
 orthofuse_set_warnings(survey_benchmark)
+
+# Loopback latency of the live inputs: video through ffmpeg + LiveVideoSource, telemetry
+# through UdpTelemetrySender + TelemetrySource (issue 20); driven by scripts/bench-live-inputs.sh.
+add_executable(live_inputs_benchmark live_inputs_benchmark.cc)
+target_link_libraries(live_inputs_benchmark PRIVATE orthofuse_gps_sync)
+orthofuse_set_warnings(live_inputs_benchmark)
