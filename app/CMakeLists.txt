@@ -10,6 +10,7 @@ orthofuse_add_library(
     gps_synth_command.cc
     info_command.cc
     input_summary.cc
+    listen_command.cc
     map_command.cc
     plot.cc
     run_command.cc

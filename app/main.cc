@@ -12,6 +12,7 @@
 #include "app/slam_command.h"
 #include "app/stream_command.h"
 #include "app/gps_synth_command.h"
+#include "app/listen_command.h"
 #include "core/input_error.h"
 
 namespace {
@@ -194,6 +195,19 @@ int main(int argc, char** argv) {
     stream_cmd->add_option("--bitrate", so.bitrate_kbps, "video bitrate, kbit/s (default: constant quality)")
         ->check(CLI::NonNegativeNumber);
   }
+  orthofuse::ListenArgs listen_args;
+  CLI::App* listen_cmd = app.add_subcommand(
+      "listen", "check live inputs: print what a video stream and a telemetry stream deliver");
+  listen_cmd->add_option("--video", listen_args.video_url, "video source, e.g. udp://0.0.0.0:5600, rtsp://..., /dev/video0");
+  listen_cmd->add_option("--telemetry", listen_args.telemetry_url,
+                         "telemetry source: udp://0.0.0.0:14551, tcp://HOST:PORT, serial:///dev/ttyUSB0?baud=57600, gpsd://");
+  listen_cmd->add_option("--format", listen_args.format, "telemetry format")
+      ->check(CLI::IsMember({"auto", "nmea", "mavlink"}))->capture_default_str();
+  listen_cmd->add_option("--seconds", listen_args.seconds, "stop after this long (default: Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+  listen_cmd->add_option("--snapshot", listen_args.snapshot, "write the last frame received to this image file");
+  listen_cmd->add_flag("--realtime", listen_args.realtime, "a video file: play it at its own frame rate");
+
   CLI11_PARSE(app, argc, argv);
   FLAGS_v = verbosity;
   FLAGS_minloglevel = verbosity > 0 ? google::GLOG_INFO : google::GLOG_WARNING;
@@ -216,6 +230,7 @@ int main(int argc, char** argv) {
     if (*run_cmd) return orthofuse::RunRun(run_args, config);
     if (*slam_cmd) return orthofuse::RunSlam(slam_args, config);
     if (*synth_cmd) return orthofuse::RunGpsSynth(synth_args);
+    if (*listen_cmd) return orthofuse::RunListen(listen_args);
     if (*stream_cmd) {
       if (stream_t_vg_opt->count() > 0) stream_args.options.t_vg_s = stream_t_vg;
       return orthofuse::RunStream(stream_args, config);
