@@ -35,7 +35,7 @@ bool Has(const CliRun& r, const std::string& text) { return r.out.find(text) != 
 TEST(Cli, HelpListsSubcommands) {
   const CliRun r = Orthofuse("--help");
   EXPECT_EQ(r.status, 0);
-  for (const char* cmd : {"info", "config", "simulate", "eval"}) EXPECT_TRUE(Has(r, cmd)) << cmd;
+  for (const char* cmd : {"info", "config", "simulate", "eval", "stream", "listen"}) EXPECT_TRUE(Has(r, cmd)) << cmd;
 }
 
 TEST(Cli, BadInputIsOneLineAndExitTwo) {
@@ -51,6 +51,23 @@ TEST(Cli, BadInputIsOneLineAndExitTwo) {
   r = Orthofuse("info " + gps);
   EXPECT_EQ(r.status, 2);
   EXPECT_TRUE(Has(r, "gps.csv")) << r.out;
+}
+
+TEST(Cli, LiveInputCommandsRejectBadInputInOneLine) {
+  const std::string dir = testing::MakeTempDir("cli_live");
+  CliRun r = Orthofuse("stream " + dir + "/none --telemetry \"\"");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_TRUE(Has(r, "orthofuse: error: " + dir + "/none")) << r.out;
+  r = Orthofuse("listen --telemetry ftp://127.0.0.1:1");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_TRUE(Has(r, "unknown scheme 'ftp'")) << r.out;
+  r = Orthofuse("listen");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_TRUE(Has(r, "give --video URL and/or --telemetry URL")) << r.out;
+  // Telemetry only, for one second, on a port nobody sends to: runs, reports, exits 1.
+  r = Orthofuse("listen --telemetry udp://127.0.0.1:0 --seconds 1");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_TRUE(Has(r, "0 fixes")) << r.out;
 }
 
 TEST(Cli, ConfigChecksDefaultYaml) {
