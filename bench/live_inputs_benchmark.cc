@@ -81,6 +81,7 @@ int main(int argc, char** argv) {
   int width = 960, height = 540;
   double fps = 30.0, seconds = 15.0, fix_hz = 10.0;
   std::string format = "mavlink";
+  int decoder_threads = 0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
     if (k == "--width") width = std::atoi(v.c_str());
@@ -89,6 +90,7 @@ int main(int argc, char** argv) {
     else if (k == "--seconds") seconds = std::atof(v.c_str());
     else if (k == "--fix-hz") fix_hz = std::atof(v.c_str());
     else if (k == "--format") format = v;
+    else if (k == "--decoder-threads") decoder_threads = std::atoi(v.c_str());
     else {
       std::fprintf(stderr, "unknown option %s\n", k.c_str());
       return 2;
@@ -96,7 +98,9 @@ int main(int argc, char** argv) {
   }
   // Video: receiver first, then ffmpeg, frames at fps on this thread.
   const std::string video_url = "udp://127.0.0.1:" + std::to_string(FreeUdpPort());
-  LiveVideoSource video(video_url, LiveVideoOptions());
+  LiveVideoOptions video_options;
+  video_options.decoder_threads = decoder_threads;
+  LiveVideoSource video(video_url, video_options);
   video.Start();
   // Telemetry receiver.
   auto telemetry = OpenTelemetrySource("udp://127.0.0.1:0?format=" + format, TelemetrySourceOptions());
@@ -187,7 +191,8 @@ int main(int argc, char** argv) {
   telemetry->Stop();
   const TelemetryStats ts = telemetry->stats();
 
-  std::printf("live: size=%dx%d\nlive: fps=%.1f\nlive: seconds=%.1f\n", width, height, fps, seconds);
+  std::printf("live: size=%dx%d\nlive: fps=%.1f\nlive: seconds=%.1f\nlive: decoder_threads=%d\n", width, height,
+              fps, seconds, decoder_threads);
   std::printf("live: frames_written=%d\nlive: frames_late_written=%d\n", frames, late);
   std::printf("live: frames_received=%lld\nlive: frames_delivered=%lld\nlive: frames_dropped=%lld\n",
               static_cast<long long>(vs.received), static_cast<long long>(vs.delivered),

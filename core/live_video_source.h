@@ -50,9 +50,10 @@ struct LiveVideoOptions {
   // Extra FFmpeg options, "key;value|key;value" (OpenCV's syntax), appended to the above.
   std::string ffmpeg_options;
   // Decoder threads for streams (OPENCV_FFMPEG_THREADS while opening; 0: OpenCV's default,
-  // one per CPU). FFmpeg's frame threading holds threads - 1 frames back, which is latency
-  // and, at the end of a stream, frames never delivered; 1 decodes each frame as it arrives.
-  int decoder_threads = 1;
+  // one per CPU). FFmpeg's frame threading can hold threads - 1 frames back; on loopback at
+  // 960x540 30 fps 1 and 0 measured the same latency (docs/benchmarks.md "Live inputs"),
+  // so the default keeps OpenCV's, which decodes 1080p faster.
+  int decoder_threads = 0;
   bool realtime = false;       // files: deliver at the file's own rate (PTS), as if live
   int reopen_min_ms = 250;     // first reopen after a failure or end of stream, ms >= 10
   int reopen_max_ms = 4000;    // back-off doubles up to this, ms >= reopen_min_ms
