@@ -328,3 +328,64 @@ void LiveVideoSource::Run() {
 }
 
 }  // namespace orthofuse
+
+namespace orthofuse {
+
+LiveFrameSource::LiveFrameSource(std::string url, const LiveVideoOptions& options, LiveFrameClock clock,
+                                 double max_pts_drift_s)
+    : live_(std::move(url), options), clock_(clock), max_drift_ns_(SecondsToNs(max_pts_drift_s)) {
+  info_.kind = "live";
+  info_.path = live_.url();
+  info_.frame_count = -1;
+  info_.frame_count_exact = false;
+  report_.file = live_.url();
+  live_.Start();
+}
+
+LiveFrameSource::~LiveFrameSource() { live_.Stop(); }
+
+bool LiveFrameSource::Next(Frame* frame) {
+  LiveFrame f;
+  while (!live_.Next(&f, 200)) {
+    if (live_.ended()) return false;
+  }
+  TimestampNs t_v = f.arrival.system_ns;
+  if (clock_ == LiveFrameClock::kPtsAnchored && f.pts_ns) {
+    if (f.session != session_) {
+      session_ = f.session;
+      anchor_arrival_ns_ = f.arrival.system_ns;
+      anchor_pts_ns_ = *f.pts_ns;
+    }
+    t_v = anchor_arrival_ns_ + (*f.pts_ns - anchor_pts_ns_);
+    if (std::llabs(t_v - f.arrival.system_ns) > max_drift_ns_) {
+      anchor_arrival_ns_ = f.arrival.system_ns;
+      anchor_pts_ns_ = *f.pts_ns;
+      t_v = f.arrival.system_ns;
+    }
+  }
+  // t_v increases over Next() calls (FrameSource's contract), whatever the clocks do.
+  if (last_t_v_ns_ != 0) t_v = std::max(t_v, last_t_v_ns_ + 1);
+  last_t_v_ns_ = t_v;
+  if (info_.width_px == 0) {
+    info_.width_px = f.image.cols;
+    info_.height_px = f.image.rows;
+    info_.first_t_v_ns = t_v;
+    info_.nominal_fps = live_.stats().nominal_fps;
+  }
+  info_.last_t_v_ns = t_v;
+  frame->index = f.sequence;
+  frame->t_v_ns = t_v;
+  frame->image = f.image;
+  frame->name = "frame " + std::to_string(f.sequence) + " (session " + std::to_string(f.session) + ")";
+  last_ = std::move(f);
+  return true;
+}
+
+const InputReport& LiveFrameSource::Report() const {
+  const LiveVideoStats s = live_.stats();
+  report_.records_used = s.delivered;
+  report_.records_skipped = s.dropped;
+  return report_;
+}
+
+}  // namespace orthofuse

@@ -33,6 +33,7 @@
 #include <thread>
 
 #include "core/arrival_stamp.h"
+#include "core/frame_source.h"
 #include "core/time.h"
 
 namespace orthofuse {
@@ -146,6 +147,57 @@ class LiveVideoSource {
   std::optional<LiveFrame> slot_;     // guarded by mutex_
   bool reader_done_ = false;          // guarded by mutex_: the reader has ended (file end)
   LiveVideoStats stats_;              // guarded by mutex_
+};
+
+}  // namespace orthofuse
+
+namespace orthofuse {
+
+// Which time a LiveFrameSource gives its frames.
+enum class LiveFrameClock {
+  kArrival,  // t_v = arrival on the system clock (Unix ns): what docs/live.md's t_vg assumes
+  // t_v = arrival of the session's first frame + (PTS - its PTS): the sender's own frame
+  // spacing, without network and decoder jitter, re-anchored to the arrival whenever the
+  // two drift more than max_pts_drift_s apart (a sender restart, a PTS jump, a clock that
+  // is not real time). Frames without a PTS use their arrival.
+  kPtsAnchored,
+};
+
+// A LiveVideoSource as a FrameSource, for code written against frame sources (`run`'s
+// SLAM loop): Next() blocks until the newest frame is there (frames the consumer was too
+// slow for are dropped by the source, counted in live().stats()), and returns false only
+// once the source has ended (a file's end) or Stop() was called. Frame::index is the
+// receive sequence number (gaps are drops), Frame::name "frame N (session S)". Info():
+// kind "live", frame count unknown (-1), size and fps from the first frame. Report(): frames
+// handed out as used, drops as skipped. Thread-safe like LiveVideoSource for Stop(); Next()
+// from one thread.
+class LiveFrameSource : public FrameSource {
+ public:
+  // Starts the source now.
+  LiveFrameSource(std::string url, const LiveVideoOptions& options,
+                  LiveFrameClock clock = LiveFrameClock::kArrival, double max_pts_drift_s = 0.5);
+  ~LiveFrameSource() override;
+
+  const FrameSourceInfo& Info() const override { return info_; }
+  bool Next(Frame* frame) override;
+  const InputReport& Report() const override;
+
+  // Ends the stream: a Next() waiting returns false. Any thread.
+  void Stop() { live_.Stop(); }
+  LiveVideoSource& live() { return live_; }
+  // The arrival stamp and PTS of the frame the last Next() returned.
+  const LiveFrame& last() const { return last_; }
+
+ private:
+  LiveVideoSource live_;
+  const LiveFrameClock clock_;
+  const DurationNs max_drift_ns_;
+  FrameSourceInfo info_;
+  mutable InputReport report_;
+  LiveFrame last_;
+  int64_t session_ = -1;
+  TimestampNs anchor_arrival_ns_ = 0, anchor_pts_ns_ = 0;
+  TimestampNs last_t_v_ns_ = 0;
 };
 
 }  // namespace orthofuse

@@ -248,6 +248,36 @@ TEST(LiveVideoSourceTest, FileIsReadWholeOrAtItsOwnRate) {
   fs::remove_all(path.parent_path());
 }
 
+TEST(LiveFrameSourceTest, AFileAsLiveFramesOnTheArrivalOrPtsClock) {
+  const fs::path path = WriteTestVideo(20, 10.0);
+  LiveVideoOptions options;
+  options.realtime = true;
+  for (LiveFrameClock clock : {LiveFrameClock::kArrival, LiveFrameClock::kPtsAnchored}) {
+    LiveFrameSource source(path.string(), options, clock);
+    std::vector<Frame> frames;
+    Frame f;
+    const TimestampNs before = ArrivalStamp::Now().system_ns;
+    while (source.Next(&f)) frames.push_back(f);
+    ASSERT_EQ(frames.size(), 20u);
+    EXPECT_EQ(source.Info().kind, "live");
+    EXPECT_EQ(source.Info().width_px, kWidth);
+    EXPECT_EQ(source.Report().records_used, 20);
+    EXPECT_EQ(source.Report().records_skipped, 0);
+    EXPECT_GE(frames.front().t_v_ns, before);  // the system clock: Unix ns of arrival
+    for (size_t i = 0; i < frames.size(); ++i) {
+      EXPECT_EQ(frames[i].index, static_cast<int64_t>(i));
+      EXPECT_EQ(FrameNumber(frames[i].image), static_cast<int>(i));
+      if (i == 0) continue;
+      EXPECT_GT(frames[i].t_v_ns, frames[i - 1].t_v_ns);
+      if (clock == LiveFrameClock::kPtsAnchored) {
+        // The file's own spacing, 100 ms, without the reader's jitter.
+        EXPECT_NEAR(NsToSeconds(frames[i].t_v_ns - frames[i - 1].t_v_ns), 0.1, 0.002) << i;
+      }
+    }
+  }
+  fs::remove_all(path.parent_path());
+}
+
 TEST(LiveVideoSourceTest, NothingToOpenIsReportedAndStopIsBounded) {
   EXPECT_THROW(LiveVideoSource("/no/such/clip.mp4", LiveVideoOptions()), InputError);
   EXPECT_THROW(LiveVideoSource("/dev/video99", LiveVideoOptions()), InputError);
