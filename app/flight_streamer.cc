@@ -81,6 +81,14 @@ GpsLog PickLog(const FlightStreamOptions& o, const AppConfig& config, std::strin
   return best->log;
 }
 
+// True when flight time `t_s` (seconds after the first frame) is inside one of `outages`.
+bool InOutage(const std::vector<FlightStreamOptions::Outage>& outages, double t_s) {
+  for (const FlightStreamOptions::Outage& o : outages) {
+    if (t_s >= o.start_s && t_s < o.start_s + o.duration_s) return true;
+  }
+  return false;
+}
+
 // Sleeps until `t` or *stop; false when stopping.
 bool SleepUntil(Clock::time_point t, const std::atomic<bool>* stop) {
   while (Clock::now() < t) {
@@ -107,6 +115,13 @@ bool FlightStreamOptions::Check(std::string* reason) const {
   if (!(max_late_s > 0.0)) return fail("max_late_s: must be > 0");
   if (max_frames < 0) return fail("max_frames: must be >= 0");
   if (bitrate_kbps < 0) return fail("bitrate_kbps: must be >= 0");
+  for (const auto* list : {&video_outages, &telemetry_outages}) {
+    for (const Outage& o : *list) {
+      if (!(o.start_s >= 0.0) || !(o.duration_s > 0.0)) {
+        return fail("outage: start must be >= 0 s and duration > 0 s");
+      }
+    }
+  }
   return true;
 }
 
@@ -119,6 +134,10 @@ std::string FlightStreamStats::BriefReport() const {
                 static_cast<long long>(frames_late), max_lateness_s, static_cast<long long>(fixes_sent),
                 t_vg_s, t_vg_source.c_str(), duration_s, stopped ? ", stopped" : "");
   std::string out = buf;
+  if (frames_in_outage > 0 || fixes_in_outage > 0) {
+    out += "; outages: " + std::to_string(frames_in_outage) + " frames and " + std::to_string(fixes_in_outage) +
+           " fixes not sent";
+  }
   if (!video_error.empty()) out += "; video: " + video_error;
   return out;
 }
@@ -206,6 +225,10 @@ FlightStreamStats StreamFlight(const FlightStreamOptions& o, const AppConfig& co
         if (x < lo) continue;
         if (x > hi || (o.max_frames > 0 && video_done)) break;
         if (!SleepUntil(due(x), stop)) break;
+        if (InOutage(o.telemetry_outages, NsToSeconds(x - first_t_v))) {
+          ++stats.fixes_in_outage;
+          continue;
+        }
         GpsFix sent = fix;
         if (!o.keep_gps_time) sent.t_g_ns = start_system_ns + offset_of(x) + t_vg_ns;
         if (sender->Send(encoder->Encode(sent))) ++stats.fixes_sent;
@@ -221,7 +244,9 @@ FlightStreamStats StreamFlight(const FlightStreamOptions& o, const AppConfig& co
         break;
       }
       const double late = std::chrono::duration<double>(Clock::now() - due(frame.t_v_ns)).count();
-      if (late > o.max_late_s) {
+      if (InOutage(o.video_outages, NsToSeconds(frame.t_v_ns - first_t_v))) {
+        ++stats.frames_in_outage;
+      } else if (late > o.max_late_s) {
         ++stats.frames_late;
       } else if (!streamer->Write(frame.image)) {
         stats.video_error = streamer->error();

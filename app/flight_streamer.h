@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "app/app_config.h"
 #include "core/time.h"
@@ -43,6 +44,15 @@ struct FlightStreamOptions {
   double max_late_s = 0.25;
   int64_t max_frames = 0;      // stop after this many frames (0: all)
   int bitrate_kbps = 0;        // 0: constant quality
+  // Outages, to test a receiver: [start, start + duration) in seconds of flight time after
+  // the first frame (before speed scaling). Nothing of that stream is sent meanwhile (the
+  // video's ffmpeg keeps running, so the receiver sees silence, then the stream resuming).
+  struct Outage {
+    double start_s = 0.0;
+    double duration_s = 0.0;
+  };
+  std::vector<Outage> video_outages;
+  std::vector<Outage> telemetry_outages;
 
   // True when every field is in range; otherwise false with "field: why" in *reason.
   bool Check(std::string* reason) const;
@@ -54,7 +64,9 @@ struct FlightStreamStats {
   int64_t frames_sent = 0;
   int64_t frames_late = 0;     // skipped for being more than max_late_s late
   double max_lateness_s = 0.0; // the latest a sent frame was written, seconds
+  int64_t frames_in_outage = 0;  // not sent: inside a video outage
   int64_t fixes_sent = 0;
+  int64_t fixes_in_outage = 0;   // not sent: inside a telemetry outage
   double t_vg_s = 0.0;         // the offset used
   std::string t_vg_source;     // where it came from ("--t-vg", "truth/scenario.yaml", ...)
   std::string gps_path;        // the log sent ("" without telemetry)

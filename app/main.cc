@@ -172,6 +172,7 @@ int main(int argc, char** argv) {
   stream_args.options.video_url = "udp://127.0.0.1:5600";
   stream_args.options.telemetry_url = "udp://127.0.0.1:14551";
   double stream_t_vg = 0.0;
+  std::vector<std::string> stream_video_outages, stream_telemetry_outages;
   CLI::Option* stream_t_vg_opt = nullptr;
   CLI::App* stream_cmd = app.add_subcommand(
       "stream", "play a flight folder as a live drone: H.264 MPEG-TS video and NMEA/MAVLink telemetry");
@@ -194,6 +195,10 @@ int main(int argc, char** argv) {
     stream_cmd->add_option("--max-frames", so.max_frames, "stop after this many frames")->check(CLI::NonNegativeNumber);
     stream_cmd->add_option("--bitrate", so.bitrate_kbps, "video bitrate, kbit/s (default: constant quality)")
         ->check(CLI::NonNegativeNumber);
+    stream_cmd->add_option("--video-outage", stream_video_outages,
+                           "START:DURATION, seconds after the first frame: send no video meanwhile (repeatable)");
+    stream_cmd->add_option("--telemetry-outage", stream_telemetry_outages,
+                           "START:DURATION: send no telemetry meanwhile (repeatable)");
   }
   orthofuse::ListenArgs listen_args;
   CLI::App* listen_cmd = app.add_subcommand(
@@ -233,6 +238,8 @@ int main(int argc, char** argv) {
     if (*listen_cmd) return orthofuse::RunListen(listen_args);
     if (*stream_cmd) {
       if (stream_t_vg_opt->count() > 0) stream_args.options.t_vg_s = stream_t_vg;
+      stream_args.options.video_outages = orthofuse::ParseOutages("--video-outage", stream_video_outages);
+      stream_args.options.telemetry_outages = orthofuse::ParseOutages("--telemetry-outage", stream_telemetry_outages);
       return orthofuse::RunStream(stream_args, config);
     }
     if (*export_cmd) {

@@ -1,7 +1,10 @@
 #include "app/stream_command.h"
 
 #include <csignal>
+#include <cstdlib>
 #include <iostream>
+
+#include "core/input_error.h"
 
 namespace orthofuse {
 namespace {
@@ -11,6 +14,27 @@ std::atomic<bool> g_stop{false};
 extern "C" void OnStopSignal(int) { g_stop = true; }
 
 }  // namespace
+
+std::vector<FlightStreamOptions::Outage> ParseOutages(const std::string& flag,
+                                                      const std::vector<std::string>& texts) {
+  std::vector<FlightStreamOptions::Outage> out;
+  for (const std::string& text : texts) {
+    const size_t colon = text.find(':');
+    FlightStreamOptions::Outage o;
+    char* end = nullptr;
+    bool ok = colon != std::string::npos;
+    if (ok) {
+      const std::string a = text.substr(0, colon), b = text.substr(colon + 1);
+      o.start_s = std::strtod(a.c_str(), &end);
+      ok = !a.empty() && *end == '\0';
+      o.duration_s = std::strtod(b.c_str(), &end);
+      ok = ok && !b.empty() && *end == '\0' && o.start_s >= 0 && o.duration_s > 0;
+    }
+    if (!ok) throw InputError(flag, "'" + text + "' is not START:DURATION in seconds (e.g. 20:5)");
+    out.push_back(o);
+  }
+  return out;
+}
 
 int RunStream(const StreamArgs& args, const AppConfig& config) {
   g_stop = false;

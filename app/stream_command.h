@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "app/app_config.h"
 #include "app/flight_streamer.h"
@@ -15,5 +16,9 @@ struct StreamArgs {
   FlightStreamOptions options;
 };
 int RunStream(const StreamArgs& args, const AppConfig& config);
+
+// "START:DURATION" texts (seconds) as outages; throws InputError naming `flag` and the text.
+std::vector<FlightStreamOptions::Outage> ParseOutages(const std::string& flag,
+                                                      const std::vector<std::string>& texts);
 
 }  // namespace orthofuse

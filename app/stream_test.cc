@@ -11,11 +11,13 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <thread>
 #include <vector>
 
@@ -109,11 +111,13 @@ struct Received {
   FlightStreamStats sent;
 };
 
-Received StreamAndReceive(const std::string& flight, const std::string& format, double speed) {
+Received StreamAndReceive(const std::string& flight, const std::string& format, double speed,
+                          const std::function<void(FlightStreamOptions*)>& adjust = nullptr,
+                          const LiveVideoOptions& video_options = LiveVideoOptions()) {
   const std::string video_url = "udp://127.0.0.1:" + std::to_string(FreeUdpPort());
   auto telemetry = OpenTelemetrySource("udp://127.0.0.1:0", TelemetrySourceOptions());
   telemetry->Start();
-  LiveVideoSource video(video_url, LiveVideoOptions());
+  LiveVideoSource video(video_url, video_options);
   video.Start();
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both listen before the stream starts
 
@@ -123,6 +127,7 @@ Received StreamAndReceive(const std::string& flight, const std::string& format, 
   o.telemetry_url = "udp://127.0.0.1:" + std::to_string(telemetry->local_port());
   o.format = format;
   o.speed = speed;
+  if (adjust) adjust(&o);
   Received r;
   std::atomic<bool> done{false};
   std::thread streamer([&] {
@@ -208,6 +213,41 @@ TEST(StreamTest, MavlinkAtDoubleSpeed) {
   }
   EXPECT_GE(r.frames.size(), static_cast<size_t>(kFrames / 5)) << r.sent.BriefReport();
   EXPECT_LT(r.sent.duration_s, 10.0);
+}
+
+TEST(StreamTest, OutagesSilenceEachStreamAndTheReceiverReopens) {
+  const std::string flight = MakeFlight();
+  LiveVideoOptions video_options;
+  // A 1.5 s silence ends the session; the timeout must exceed a keyframe interval (0.5 s),
+  // as the first frames after a probe cannot be decoded before the next keyframe.
+  video_options.read_timeout_ms = 800;
+  video_options.reopen_min_ms = 50;
+  const Received r = StreamAndReceive(
+      flight, "nmea", 1.0,
+      [](FlightStreamOptions* o) {
+        o->video_outages = {{1.5, 1.5}};      // frames 30..59 (20 fps)
+        o->telemetry_outages = {{2.0, 1.0}};  // fixes of video instants 1002..1003 s
+      },
+      video_options);
+  EXPECT_EQ(r.sent.frames_in_outage, 30) << r.sent.BriefReport();
+  EXPECT_EQ(r.sent.frames_sent + r.sent.frames_late + r.sent.frames_in_outage, kFrames);
+  EXPECT_EQ(r.sent.fixes_in_outage, 10) << r.sent.BriefReport();
+  ASSERT_EQ(static_cast<int>(r.fixes.size()), r.sent.fixes_sent);
+  for (const TelemetryFix& f : r.fixes) {
+    const int k = static_cast<int>(std::lround((f.fix.lat_deg - 46.5) / 1e-5));
+    EXPECT_TRUE(k < 30 || k >= 40) << k;
+  }
+  ASSERT_FALSE(r.frames.empty());
+  for (const LiveFrame& f : r.frames) {
+    const int n = FrameNumber(f.image);
+    EXPECT_TRUE(n < 30 || n >= 60) << n;
+  }
+  // The stream resumed after the outage and the receiver caught it in a new session.
+  EXPECT_GE(FrameNumber(r.frames.back().image), 75);
+  EXPECT_GT(r.frames.back().session, 0);
+  EXPECT_THROW(ParseOutages("--video-outage", {"20"}), InputError);
+  EXPECT_THROW(ParseOutages("--video-outage", {"20:-1"}), InputError);
+  EXPECT_EQ(ParseOutages("--video-outage", {"20:5", "1.5:0.5"}).size(), 2u);
 }
 
 TEST(StreamTest, StopsOnRequestAndRejectsBadInput) {

@@ -42,7 +42,9 @@ namespace orthofuse {
 struct LiveVideoOptions {
   int open_timeout_ms = 5000;  // CAP_PROP_OPEN_TIMEOUT_MSEC (FFmpeg), ms >= 100
   int read_timeout_ms = 2000;  // CAP_PROP_READ_TIMEOUT_MSEC: a stream silent this long is
-                               // closed and reopened; also the bound on Stop(), ms >= 100
+                               // closed and reopened; also the bound on Stop(), ms >= 100.
+                               // Must exceed the stream's keyframe interval: after the
+                               // probe the decoder waits for a keyframe inside one read
   // Low-delay demuxing (OPENCV_FFMPEG_CAPTURE_OPTIONS): fflags nobuffer, flags low_delay,
   // a small probe (probesize / analyzeduration), a large UDP receive buffer that never
   // aborts on overrun. Off: FFmpeg's defaults (more latency, more robust probing).
