@@ -87,6 +87,10 @@ std::optional<GpsFix> MavlinkGpsDecoder::FromGlobalPosition(const MavlinkPacket&
       std::abs(NsToSeconds(fix.t_g_ns - raw->second.t_g_ns)) <= options_.max_accuracy_age_s) {
     if (raw->second.hacc_m > 0) fix.hacc_m = raw->second.hacc_m;
     if (raw->second.vacc_m > 0) fix.vacc_m = raw->second.vacc_m;
+    if (raw->second.geoid_separation_m) {
+      fix.alt_m += *raw->second.geoid_separation_m;
+      fix.alt_ref = AltitudeReference::kEllipsoid;
+    }
   }
   fix.source_line = packets_;
   ++stats_.fixes;
@@ -110,9 +114,15 @@ std::optional<GpsFix> MavlinkGpsDecoder::FromGpsRaw(const MavlinkPacket& p) {
     if (as_fix) ++stats_.untimed;
     return std::nullopt;
   }
-  last_raw_[p.sysid] = RawAccuracy{t_g_ns, m->h_acc * 1e-3, m->v_acc * 1e-3};
+  RawAccuracy raw{t_g_ns, m->h_acc * 1e-3, m->v_acc * 1e-3, std::nullopt};
+  if (m->alt_ellipsoid != 0) raw.geoid_separation_m = (m->alt_ellipsoid - static_cast<double>(m->alt)) * 1e-3;
+  last_raw_[p.sysid] = raw;
   if (!as_fix) return std::nullopt;
   GpsFix fix = PositionFix(m->lat, m->lon, m->alt);
+  if (m->alt_ellipsoid != 0) {
+    fix.alt_m = m->alt_ellipsoid * 1e-3;
+    fix.alt_ref = AltitudeReference::kEllipsoid;
+  }
   fix.t_g_ns = t_g_ns;
   if (m->h_acc > 0) fix.hacc_m = m->h_acc * 1e-3;
   if (m->v_acc > 0) fix.vacc_m = m->v_acc * 1e-3;

@@ -48,6 +48,10 @@ struct MavlinkGpsStats {
 //   else time_usec is since boot and the offset is applied; alt mm MSL; h_acc/v_acc (mm,
 //   extension fields, 0 = unknown) → hacc_m/vacc_m. eph/epv are HDOP/VDOP × 100 (unitless in
 //   common.xml) and, as for NMEA, are not turned into an accuracy.
+// - Heights: when GPS_RAW_INT carries alt_ellipsoid (v2 extension, non-zero), fixes are
+//   ellipsoidal (kEllipsoid): GPS_RAW_INT's own alt_ellipsoid, and GLOBAL_POSITION_INT's
+//   MSL alt plus the receiver's geoid separation (alt_ellipsoid − alt of the latest
+//   GPS_RAW_INT within max_accuracy_age_s). Otherwise MSL as sent (kMeanSeaLevel).
 // A position message before any usable offset is dropped and counted (`untimed`).
 // Not thread-safe: one owner.
 class MavlinkGpsDecoder {
@@ -70,6 +74,7 @@ class MavlinkGpsDecoder {
   struct RawAccuracy {
     TimestampNs t_g_ns = 0;
     double hacc_m = 0.0, vacc_m = 0.0;  // 0: unknown
+    std::optional<double> geoid_separation_m;  // alt_ellipsoid - alt, when alt_ellipsoid is sent
   };
 
   MavlinkGpsOptions options_;

@@ -258,6 +258,15 @@ TEST(MavlinkGpsDecoderTest, TimesGlobalPositionFromSystemTime) {
   EXPECT_NEAR(*fix->hacc_m, 1.8, 1e-12);
   EXPECT_NEAR(*fix->vacc_m, 3.2, 1e-12);
   EXPECT_EQ(decoder.stats().fixes, 1);
+  // With alt_ellipsoid in GPS_RAW_INT, heights become ellipsoidal: the fused MSL altitude
+  // plus the receiver's geoid separation (447.5 - 400.0 m).
+  raw.alt = 400000;
+  raw.alt_ellipsoid = 447500;
+  EXPECT_FALSE(decoder.Decode(packet(kMavlinkGpsRawInt, PackGpsRawInt(raw))));
+  const auto ell = decoder.Decode(packet(kMavlinkGlobalPositionInt, PackGlobalPositionInt(pos)));
+  ASSERT_TRUE(ell);
+  EXPECT_NEAR(ell->alt_m, 488.123 + 47.5, 1e-9);
+  EXPECT_EQ(ell->alt_ref, AltitudeReference::kEllipsoid);
   // 0/0 before the EKF has an origin: no fix.
   MavlinkGlobalPositionInt zero = pos;
   zero.lat = zero.lon = 0;
