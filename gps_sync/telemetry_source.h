@@ -1,7 +1,7 @@
 #pragma once
 
 // Live telemetry: GPS fixes from a UDP port, a TCP server, a serial port or gpsd, as they
-// arrive, each stamped with its arrival time. For `orthofuse live` and `telemetry-dump`.
+// arrive, each stamped with its arrival time. For `orthofuse live` and `orthofuse listen`.
 //
 //   TelemetrySourceOptions options;
 //   auto source = OpenTelemetrySource("udp://127.0.0.1:14551", options);  // binds now
