@@ -14,8 +14,8 @@
 #include <thread>
 #include <vector>
 
-#include "core/input_error.h"
-#include "core/live_video_source.h"
+#include "core/base/input_error.h"
+#include "core/sources/live_video_source.h"
 #include "gps_sync/telemetry_source.h"
 
 namespace orthofuse {

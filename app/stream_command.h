@@ -3,8 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "app/app_config.h"
-#include "app/flight_streamer.h"
+#include "app/live/flight_streamer.h"
+#include "app/pipeline/app_config.h"
 
 namespace orthofuse {
 
@@ -16,9 +16,5 @@ struct StreamArgs {
   FlightStreamOptions options;
 };
 int RunStream(const StreamArgs& args, const AppConfig& config);
-
-// "START:DURATION" texts (seconds) as outages; throws InputError naming `flag` and the text.
-std::vector<FlightStreamOptions::Outage> ParseOutages(const std::string& flag,
-                                                      const std::vector<std::string>& texts);
 
 }  // namespace orthofuse

@@ -25,8 +25,8 @@
 #include <thread>
 #include <vector>
 
-#include "core/live_video_source.h"
-#include "core/video_streamer.h"
+#include "core/sources/live_video_source.h"
+#include "core/sources/video_streamer.h"
 #include "gps_sync/telemetry_sender.h"
 #include "gps_sync/telemetry_source.h"
 

@@ -1,9 +1,10 @@
+# GPS fixes, their readers and writers, and the GPS-video time sync + georeference. Links
+# the SLAM only for BundleAdjustmentExtension (the GPS term in local BA).
 orthofuse_add_library(
   NAME orthofuse_gps_sync
   SRCS
     csv_gps_reader.cc
     exif_gps_reader.cc
-    geodesy.cc
     gps_alignment_extension.cc
     gps_fix.cc
     gps_log.cc
@@ -27,12 +28,13 @@ orthofuse_add_library(
     time_sync.cc
     time_sync_estimate.cc
   PUBLIC_LINK
-    orthofuse_core
-    GeographicLib::GeographicLib
+    orthofuse_slam
     Ceres::ceres
     Threads::Threads
   PRIVATE_LINK
     PkgConfig::TINYXML2
+    nlohmann_json::nlohmann_json
+    # gpsd's client library: the gpsd:// telemetry source (telemetry_gpsd.cc).
     PkgConfig::LIBGPS
 )
 
@@ -46,13 +48,14 @@ orthofuse_add_test(NAME gps_sync/gpx_reader SRCS gpx_reader_test.cc LINK orthofu
 orthofuse_add_test(NAME gps_sync/exif_gps_reader SRCS exif_gps_reader_test.cc
                    LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_log SRCS gps_log_test.cc LINK orthofuse_gps_sync)
-orthofuse_add_test(NAME gps_sync/geodesy SRCS geodesy_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/time_sync SRCS time_sync_test.cc time_sync_testing.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/time_sync_publish SRCS time_sync_publish_test.cc time_sync_testing.cc
-                   LINK orthofuse_gps_sync)
+                   LINK orthofuse_gps_sync nlohmann_json::nlohmann_json)
 orthofuse_add_test(NAME gps_sync/gps_track SRCS gps_track_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_extension_test.cc
                    LINK orthofuse_gps_sync)
+
+# Live telemetry (issue 20): codecs, the stream parsers, and the sources/sender on 127.0.0.1.
 orthofuse_add_test(NAME gps_sync/mavlink SRCS mavlink_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/nmea_stream SRCS nmea_stream_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/telemetry_source SRCS telemetry_source_test.cc

@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <fstream>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse {
 namespace {

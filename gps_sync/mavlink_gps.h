@@ -5,7 +5,7 @@
 #include <optional>
 #include <string>
 
-#include "core/time.h"
+#include "core/base/time.h"
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/mavlink.h"
 

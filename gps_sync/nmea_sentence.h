@@ -6,7 +6,7 @@
 #include <string>
 #include <string_view>
 
-#include "core/time.h"
+#include "core/base/time.h"
 #include "gps_sync/gps_fix.h"
 
 namespace orthofuse {

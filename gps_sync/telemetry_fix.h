@@ -1,7 +1,7 @@
 #pragma once
 
-#include "core/arrival_stamp.h"
-#include "core/time.h"
+#include "core/base/time.h"
+#include "core/sources/arrival_stamp.h"
 #include "gps_sync/gps_fix.h"
 
 namespace orthofuse {

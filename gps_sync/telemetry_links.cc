@@ -14,7 +14,7 @@
 #include <cstring>
 #include <vector>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 
 namespace orthofuse::telemetry_internal {
 namespace {

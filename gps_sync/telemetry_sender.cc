@@ -12,8 +12,8 @@
 #include <cstring>
 #include <limits>
 
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 #include "gps_sync/gps_writers.h"
 #include "gps_sync/mavlink.h"
 #include "gps_sync/telemetry_source.h"

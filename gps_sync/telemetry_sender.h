@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "core/time.h"
+#include "core/base/time.h"
 #include "gps_sync/gps_fix.h"
 #include "gps_sync/telemetry_decoder.h"
 

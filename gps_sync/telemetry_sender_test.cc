@@ -7,8 +7,8 @@
 #include <thread>
 #include <vector>
 
-#include "core/input_error.h"
-#include "gps_sync/geodesy.h"
+#include "core/base/input_error.h"
+#include "core/geometry/geodesy.h"
 #include "gps_sync/telemetry_source.h"
 
 namespace orthofuse {

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "gps_sync/gps_reader_util.h"
 #include "gps_sync/telemetry_links.h"
 

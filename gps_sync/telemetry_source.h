@@ -33,7 +33,7 @@
 #include <thread>
 #include <vector>
 
-#include "core/bounded_queue.h"
+#include "core/base/bounded_queue.h"
 #include "gps_sync/telemetry_decoder.h"
 #include "gps_sync/telemetry_fix.h"
 

@@ -21,7 +21,7 @@
 #include <thread>
 #include <vector>
 
-#include "core/input_error.h"
+#include "core/base/input_error.h"
 #include "gps_sync/gps_writers.h"
 #include "gps_sync/mavlink.h"
 
