@@ -17,8 +17,8 @@ SPEED=${SPEED:-1}
 WORK=${WORK:-/tmp/bench-live}
 VIDEO_PORT=${VIDEO_PORT:-5610}
 TELEMETRY_PORT=${TELEMETRY_PORT:-14561}
-flight=$WORK/flight-$SIZE
-session=$WORK/session-$SIZE
+flight=${FLIGHT:-$WORK/flight-$SIZE}
+session=$WORK/session-$SIZE${FLIGHT:+-$(basename "$FLIGHT")}
 mkdir -p "$WORK"
 if [[ ! -f "$flight/frames.csv" && ! -f "$flight/video.mp4" ]]; then
   "$BIN" simulate --out "$flight" --force --set camera.profile=sim_$SIZE >"$WORK/simulate-$SIZE.log"
