@@ -4,11 +4,13 @@ add_subdirectory(sim)
 add_subdirectory(eval)
 add_subdirectory(report)
 add_subdirectory(pipeline)
+add_subdirectory(live)
 
 add_executable(orthofuse
-  config_command.cc console_events.cc gps_synth_command.cc info_command.cc main.cc merge_command.cc
-  render_command.cc report_command.cc run_command.cc slam_command.cc view_events.cc)
-target_link_libraries(orthofuse PRIVATE orthofuse_pipeline orthofuse_report orthofuse_sim orthofuse_eval orthofuse_render
+  config_command.cc console_events.cc gps_synth_command.cc info_command.cc listen_command.cc live_command.cc
+  main.cc merge_command.cc render_command.cc report_command.cc run_command.cc slam_command.cc stream_command.cc
+  view_events.cc)
+target_link_libraries(orthofuse PRIVATE orthofuse_live orthofuse_pipeline orthofuse_report orthofuse_sim orthofuse_eval orthofuse_render
                       CLI11::CLI11)
 orthofuse_set_warnings(orthofuse)
 

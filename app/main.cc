@@ -12,6 +12,8 @@
 #include "app/commands.h"
 #include "app/eval/eval_command.h"
 #include "app/gps_synth_command.h"
+#include "app/listen_command.h"
+#include "app/live_command.h"
 #include "app/merge_command.h"
 #include "app/pipeline/known_poses.h"
 #include "app/render_command.h"
@@ -19,6 +21,7 @@
 #include "app/run_command.h"
 #include "app/sim/simulate.h"
 #include "app/slam_command.h"
+#include "app/stream_command.h"
 #include "core/base/exit_codes.h"
 #include "core/base/input_error.h"
 #include "core/base/io_error.h"
@@ -269,6 +272,72 @@ int main(int argc, char** argv) {
   serve_cmd->add_option("--bind", serve_args.bind, "address to listen on (default: loopback only)");
   serve_cmd->add_option("--seconds", serve_args.seconds, "stop after this long (default: until Ctrl-C)")
       ->check(CLI::NonNegativeNumber);
+  orthofuse::StreamArgs stream_args;
+  stream_args.options.video_url = "udp://127.0.0.1:5600";
+  stream_args.options.telemetry_url = "udp://127.0.0.1:14551";
+  double stream_t_vg = 0.0;
+  std::vector<std::string> stream_video_outages, stream_telemetry_outages;
+  CLI::Option* stream_t_vg_opt = nullptr;
+  CLI::App* stream_cmd = app.add_subcommand(
+      "stream", "play a flight folder as a live drone: H.264 MPEG-TS video and NMEA/MAVLink telemetry");
+  {
+    orthofuse::FlightStreamOptions& so = stream_args.options;
+    stream_cmd->add_option("flight", so.flight, "flight folder (simulate's output), frame folder, NPU dataset or video")
+        ->required();
+    stream_cmd->add_option("--video", so.video_url, "video destination, e.g. udp://127.0.0.1:5600 (\"\": none)")
+        ->capture_default_str();
+    stream_cmd->add_option("--telemetry", so.telemetry_url, "telemetry destination, udp://IPv4:PORT (\"\": none)")
+        ->capture_default_str();
+    stream_cmd->add_option("--format", so.format, "telemetry format")->check(CLI::IsMember({"nmea", "mavlink"}))
+        ->capture_default_str();
+    stream_cmd->add_option("--mavlink-version", so.mavlink_version, "MAVLink 1 or 2")->check(CLI::IsMember({1, 2}));
+    stream_cmd->add_option("--speed", so.speed, "playback speed")->check(CLI::Range(0.1, 10.0))->capture_default_str();
+    stream_cmd->add_option("--gps", so.gps, "GPS log to send (default: the flight's log with the most fixes)");
+    stream_t_vg_opt = stream_cmd->add_option("--t-vg", stream_t_vg,
+                                             "true clock offset t_g - t_v, seconds (default: truth/scenario.yaml)");
+    stream_cmd->add_flag("--keep-gps-time", so.keep_gps_time, "send the log's own fix times, not re-based to now");
+    stream_cmd->add_option("--max-frames", so.max_frames, "stop after this many frames")->check(CLI::NonNegativeNumber);
+    stream_cmd->add_option("--bitrate", so.bitrate_kbps, "video bitrate, kbit/s (default: constant quality)")
+        ->check(CLI::NonNegativeNumber);
+    stream_cmd->add_option("--video-outage", stream_video_outages,
+                           "START:DURATION, seconds after the first frame: send no video meanwhile (repeatable)");
+    stream_cmd->add_option("--telemetry-outage", stream_telemetry_outages,
+                           "START:DURATION: send no telemetry meanwhile (repeatable)");
+  }
+  orthofuse::LiveRequest live_args;
+  CLI::App* live_cmd = app.add_subcommand(
+      "live", "map a flight while it flies, from a live video stream and a telemetry stream (Ctrl-C finishes)");
+  live_cmd->add_option("--video", live_args.video_url, "video source: udp://0.0.0.0:5600, rtsp://..., /dev/video0, a file")
+      ->required();
+  live_cmd->add_option("--telemetry", live_args.telemetry_url,
+                       "telemetry source: udp://0.0.0.0:14551, tcp://HOST:PORT, serial:///dev/ttyUSB0?baud=57600, gpsd://")
+      ->required();
+  live_cmd->add_option("--format", live_args.format, "telemetry format")
+      ->check(CLI::IsMember({"auto", "nmea", "mavlink"}))->capture_default_str();
+  live_cmd->add_option("--out", live_args.out_dir, "session folder")->required();
+  live_cmd->add_option("--camera", live_args.camera, "camera profile name or YAML file (default: camera.profile)");
+  live_cmd->add_option("--gsd", live_args.gsd_m, "mosaic metres per pixel (default: from the keyframes)")
+      ->check(CLI::NonNegativeNumber);
+  live_cmd->add_option("--seconds", live_args.max_seconds, "stop after this long (default: Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+  live_cmd->add_option("--idle-stop", live_args.idle_stop_s,
+                       "stop once the video has been silent this many seconds after its first frame (default: never)")
+      ->check(CLI::NonNegativeNumber);
+  live_cmd->add_flag("--realtime", live_args.realtime, "a video file: play it at its own frame rate");
+  live_cmd->add_flag("--pts-clock", live_args.pts_clock, "frame times from the stream's PTS anchored to arrival");
+  live_cmd->add_flag("--force", live_args.force, "write into a folder that is not empty");
+  orthofuse::ListenArgs listen_args;
+  CLI::App* listen_cmd = app.add_subcommand(
+      "listen", "check live inputs: print what a video stream and a telemetry stream deliver");
+  listen_cmd->add_option("--video", listen_args.video_url, "video source, e.g. udp://0.0.0.0:5600, rtsp://..., /dev/video0");
+  listen_cmd->add_option("--telemetry", listen_args.telemetry_url,
+                         "telemetry source: udp://0.0.0.0:14551, tcp://HOST:PORT, serial:///dev/ttyUSB0?baud=57600, gpsd://");
+  listen_cmd->add_option("--format", listen_args.format, "telemetry format")
+      ->check(CLI::IsMember({"auto", "nmea", "mavlink"}))->capture_default_str();
+  listen_cmd->add_option("--seconds", listen_args.seconds, "stop after this long (default: Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+  listen_cmd->add_option("--snapshot", listen_args.snapshot, "write the last frame received to this image file");
+  listen_cmd->add_flag("--realtime", listen_args.realtime, "a video file: play it at its own frame rate");
 
   // Every usage error (an unknown option, a value out of range, a missing --config file)
   // exits with the documented "bad input" code, not CLI11's own numbers.
@@ -308,6 +377,14 @@ int main(int argc, char** argv) {
     if (*render_cmd) return orthofuse::RunRender(render_args);
     if (*view_cmd) return orthofuse::RunView(view_args);
     if (*merge_cmd) return orthofuse::RunMerge(merge_args, config);
+    if (*listen_cmd) return orthofuse::RunListen(listen_args);
+    if (*live_cmd) return orthofuse::RunLive(live_args, config);
+    if (*stream_cmd) {
+      if (stream_t_vg_opt->count() > 0) stream_args.options.t_vg_s = stream_t_vg;
+      stream_args.options.video_outages = orthofuse::ParseOutages("--video-outage", stream_video_outages);
+      stream_args.options.telemetry_outages = orthofuse::ParseOutages("--telemetry-outage", stream_telemetry_outages);
+      return orthofuse::RunStream(stream_args, config);
+    }
     if (*export_cmd) {
       if (export_args.xyz_min_zoom >= 0 && export_args.xyz_max_zoom < export_args.xyz_min_zoom) {
         export_args.xyz_max_zoom = export_args.xyz_min_zoom;

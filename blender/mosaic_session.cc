@@ -448,6 +448,8 @@ void LoadMosaicSessionOptions(const ConfigNode& section, MosaicSession::Options*
   section.Get("gain_compensation", &options->gain.enabled);
   section.Get("max_view_angle_deg", &options->ortho.max_view_angle_deg);
   section.Get("write_weights", &options->write_weights);
+  section.Get("flush_every_keyframes", &options->flush_every_keyframes);
+  if (options->flush_every_keyframes < 0) section.Fail("flush_every_keyframes", "must be >= 0 (0: only on Flush())");
   if (options->num_bands < 1 || options->num_bands > 8) section.Fail("num_bands", "must be in [1, 8], is " + std::to_string(options->num_bands));
   if (options->memory_budget_mb < 1) section.Fail("memory_budget_mb", "must be >= 1 MiB, is " + std::to_string(options->memory_budget_mb));
   const double angle = options->ortho.max_view_angle_deg;

@@ -19,6 +19,9 @@ pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
 pkg_check_modules(TINYXML2 REQUIRED IMPORTED_TARGET tinyxml2)
 # cpp-httplib: Debian builds it as a shared library (libcpp-httplib.so) with OpenSSL/zlib/brotli.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# gpsd's client library (libgps-dev): the gpsd:// telemetry source (gps_sync/telemetry_gpsd.cc).
+pkg_check_modules(LIBGPS REQUIRED IMPORTED_TARGET libgps)
+find_package(Threads REQUIRED)
 
 # GeographicLib's Find module gives variables only; wrap them in a target.
 if(NOT TARGET GeographicLib::GeographicLib)

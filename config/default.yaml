@@ -40,6 +40,8 @@ blender:               # the mapping back end (orthofuse map); --bands/--memory-
   write_weights: false     # also write each tile's blend weight (SESSION/weights/L<l>/<c>_<r>.tif,
                            # Float32) for `orthofuse merge`, which then weighs flights as the
                            # blender weighs keyframes (else by distance from the coverage edge)
+  flush_every_keyframes: 25 # new keyframes' tiles are written every this many keyframes blended (0: only at
+                            # re-blends and the end), >= 0; lower for `live` (tiles sooner, more rewrites)
 
 pipeline:              # `orthofuse run`: when keyframes are blended, re-posed, left out
   settle_keyframes: 5        # a keyframe is blended once local BA has not moved it for this many new

@@ -14,10 +14,19 @@ orthofuse_add_library(
     gps_track.cc
     gps_writers.cc
     gpx_reader.cc
+    mavlink.cc
+    mavlink_gps.cc
     nmea_reader.cc
     offset_search.cc
+    nmea_sentence.cc
+    nmea_stream.cc
     srt_reader.cc
     sync_json.cc
+    telemetry_decoder.cc
+    telemetry_gpsd.cc
+    telemetry_links.cc
+    telemetry_sender.cc
+    telemetry_source.cc
     time_sync.cc
     time_sync_coarse.cc
     time_sync_estimate.cc
@@ -26,10 +35,13 @@ orthofuse_add_library(
   PUBLIC_LINK
     orthofuse_slam
     Ceres::ceres
+    Threads::Threads
   PRIVATE_LINK
     PkgConfig::TINYXML2
     PkgConfig::LIBAV
     nlohmann_json::nlohmann_json
+    # gpsd's client library: the gpsd:// telemetry source (telemetry_gpsd.cc).
+    PkgConfig::LIBGPS
 )
 
 orthofuse_add_test(NAME gps_sync/gps_reader_options SRCS gps_reader_options_test.cc
@@ -53,3 +65,11 @@ orthofuse_add_test(NAME gps_sync/gps_alignment_extension SRCS gps_alignment_exte
 orthofuse_add_test(NAME gps_sync/gpmf_reader SRCS gpmf_reader_test.cc LINK orthofuse_gps_sync)
 orthofuse_add_test(NAME gps_sync/video_telemetry SRCS video_telemetry_test.cc
                    LINK orthofuse_gps_sync PkgConfig::LIBAV)
+
+# Live telemetry (issue 20): codecs, the stream parsers, and the sources/sender on 127.0.0.1.
+orthofuse_add_test(NAME gps_sync/mavlink SRCS mavlink_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/nmea_stream SRCS nmea_stream_test.cc LINK orthofuse_gps_sync)
+orthofuse_add_test(NAME gps_sync/telemetry_source SRCS telemetry_source_test.cc
+                   LINK orthofuse_gps_sync TIMEOUT 60)
+orthofuse_add_test(NAME gps_sync/telemetry_sender SRCS telemetry_sender_test.cc
+                   LINK orthofuse_gps_sync TIMEOUT 60)

@@ -22,6 +22,7 @@ const char* ToString(FrameSourceKind kind) {
     case FrameSourceKind::kFrameFolder: return "frame-folder";
     case FrameSourceKind::kPhotoFolder: return "photo-folder";
     case FrameSourceKind::kNpuDataset: return "npu-dataset";
+    case FrameSourceKind::kLive: return "live";
   }
   return "unknown";
 }

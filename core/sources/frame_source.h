@@ -22,8 +22,9 @@ struct Frame {
 };
 
 // The kinds of frame source OpenFrameSource opens.
-enum class FrameSourceKind { kVideo, kFrameFolder, kPhotoFolder, kNpuDataset };
-// "video", "frame-folder", "photo-folder", "npu-dataset".
+// kLive: a live stream (core/sources/live_video_source.h; not opened by OpenFrameSource).
+enum class FrameSourceKind { kVideo, kFrameFolder, kPhotoFolder, kNpuDataset, kLive };
+// "video", "frame-folder", "photo-folder", "npu-dataset", "live".
 const char* ToString(FrameSourceKind kind);
 
 // What a frame source is, known without decoding it all.
