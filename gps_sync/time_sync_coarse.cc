@@ -18,13 +18,14 @@ namespace orthofuse {
 namespace time_sync_internal {
 namespace {
 
-// Umeyama with inlier gating: refit on the points within max(gate, 3 robust sigmas), three
-// times. *score = mean of min(r, gate)^2 over all points (truncated quadratic, comparable
-// across candidate offsets because it is a mean).
-bool RobustUmeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
-                   double gate_m, Sim3d* dst_from_src, double* score) {
+// A Sim3 fit with inlier gating: `fit` on all points, then refit on the points within
+// max(gate, 3 robust sigmas), three times. *score = mean of min(r, gate)^2 over all points
+// (truncated quadratic, comparable across candidate offsets because it is a mean).
+template <typename Fit>
+bool GatedFit(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst, double gate_m,
+              const Fit& fit, Sim3d* dst_from_src, double* score) {
   Sim3d sim;
-  if (!UmeyamaFit(src, dst, true, &sim)) return false;
+  if (!fit(src, dst, &sim)) return false;
   std::vector<double> r(src.size());
   for (int iter = 0; iter < 3; ++iter) {
     for (size_t i = 0; i < src.size(); ++i) r[i] = (sim * src[i] - dst[i]).norm();
@@ -36,7 +37,7 @@ bool RobustUmeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Ei
         d_in.push_back(dst[i]);
       }
     }
-    if (s_in.size() < 3 || !UmeyamaFit(s_in, d_in, true, &sim)) break;
+    if (s_in.size() < 3 || !fit(s_in, d_in, &sim)) break;
   }
   double sum = 0.0;
   for (size_t i = 0; i < src.size(); ++i) {
@@ -46,6 +47,15 @@ bool RobustUmeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Ei
   *score = sum / static_cast<double>(src.size());
   *dst_from_src = sim;
   return true;
+}
+
+bool RobustUmeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
+                   double gate_m, Sim3d* dst_from_src, double* score) {
+  return GatedFit(src, dst, gate_m,
+                  [](const std::vector<Eigen::Vector3d>& s, const std::vector<Eigen::Vector3d>& d, Sim3d* out) {
+                    return UmeyamaFit(s, d, true, out);
+                  },
+                  dst_from_src, score);
 }
 
 }  // namespace
@@ -225,29 +235,11 @@ bool LineSimFit(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen
                 const Eigen::Vector3d& down_in_src, double gate_m, Sim3d* dst_from_src,
                 double* score) {
   if (src.size() != dst.size() || !(down_in_src.norm() > 0.0)) return false;
-  Sim3d sim;
-  if (!LineSimOnce(src, dst, down_in_src, &sim)) return false;
-  std::vector<double> r(src.size());
-  for (int iter = 0; iter < 3; ++iter) {
-    for (size_t i = 0; i < src.size(); ++i) r[i] = (sim * src[i] - dst[i]).norm();
-    const double gate = std::max(gate_m, 3.0 * 1.4826 * Median(r));
-    std::vector<Eigen::Vector3d> s_in, d_in;
-    for (size_t i = 0; i < src.size(); ++i) {
-      if (r[i] <= gate) {
-        s_in.push_back(src[i]);
-        d_in.push_back(dst[i]);
-      }
-    }
-    if (s_in.size() < 3 || !LineSimOnce(s_in, d_in, down_in_src, &sim)) break;
-  }
-  double sum = 0.0;
-  for (size_t i = 0; i < src.size(); ++i) {
-    const double ri = std::min((sim * src[i] - dst[i]).norm(), gate_m);
-    sum += ri * ri;
-  }
-  *score = sum / static_cast<double>(src.size());
-  *dst_from_src = sim;
-  return true;
+  return GatedFit(src, dst, gate_m,
+                  [&](const std::vector<Eigen::Vector3d>& s, const std::vector<Eigen::Vector3d>& d, Sim3d* out) {
+                    return LineSimOnce(s, d, down_in_src, out);
+                  },
+                  dst_from_src, score);
 }
 
 namespace {
