@@ -22,6 +22,7 @@ orthofuse_add_library(
     image_shift.cc
     coregistration.cc
     region_merge.cc
+    region_merge_plan.cc
     session_products.cc
     report_images.cc
   PUBLIC_LINK
